@@ -1,0 +1,45 @@
+"""crowdzoo: robot navigation in dense crowds.
+
+A batched PettingZoo crowd world (the robot and every pedestrian are agents), RVO2-exact ORCA pedestrians,
+the synthetic two-flow dataset and ETH-UCY, HiCrowd and its baselines.
+
+Entry points:
+    crowdzoo.parallel_env(**options)   a pettingzoo.ParallelEnv
+    crowdzoo.env(**options)            the AEC form (parallel_to_aec + OrderEnforcingWrapper)
+    crowdzoo.raw_env(**options)        the AEC form without the order-enforcing wrapper
+    crowdzoo.vector_env(num_envs, **options)   a batched robot-only gymnasium.vector.VectorEnv
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+__all__ = ["parallel_env", "env", "raw_env", "vector_env", "__version__"]
+
+
+def parallel_env(**options):
+    """The crowd world as a `pettingzoo.ParallelEnv`; see `crowdzoo.envs.crowd_env.CrowdParallelEnv`."""
+    from crowdzoo.envs.crowd_env import CrowdParallelEnv
+
+    return CrowdParallelEnv(**options)
+
+
+def raw_env(**options):
+    """The AEC form of `parallel_env`, without the order-enforcing wrapper."""
+    from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+
+    return parallel_to_aec_wrapper(parallel_env(**options))
+
+
+def env(**options):
+    """The AEC form of `parallel_env`: `parallel_to_aec` + `OrderEnforcingWrapper`."""
+    from pettingzoo.utils.wrappers import OrderEnforcingWrapper
+
+    return OrderEnforcingWrapper(raw_env(**options))
+
+
+def vector_env(num_envs: int = 8, **options):
+    """A batched robot-only `gymnasium.vector.VectorEnv`; see `crowdzoo.envs.vector.CrowdVectorEnv`."""
+    from crowdzoo.envs.vector import CrowdVectorEnv
+
+    return CrowdVectorEnv(num_envs=num_envs, **options)

@@ -1,0 +1,153 @@
+"""The `crowdzoo` command line: eval, render, data."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+SETTINGS = {"online": "orca", "offline": "replay"}
+"""--setting -> the pedestrians' human_policy."""
+
+
+def _episodes(args, split: str = "test"):
+    from crowdzoo.scenarios import get_episodes
+
+    return get_episodes(args.dataset, split, data_dir=getattr(args, "data_dir", None))
+
+
+def _add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--dataset", default="synthetic", choices=["synthetic", "eth_ucy"])
+    p.add_argument("--setting", default="online", choices=sorted(SETTINGS),
+                   help="online: ORCA pedestrians that react; offline: replayed tracks")
+    p.add_argument("--data-dir", default=None, help="ETH-UCY folder (else $CROWDZOO_DATA, else ~/.crowdzoo/data/eth_ucy)")
+    p.add_argument("--backend", default="kinematic", choices=["kinematic", "mujoco"])
+
+
+def cmd_eval(args) -> int:
+    from crowdzoo.eval.metrics import format_table
+    from crowdzoo.eval.runner import evaluate
+    from crowdzoo.policies.base import make_policy
+
+    episodes = _episodes(args)
+    n = len(episodes) if args.episodes is None else min(args.episodes, len(episodes))
+    subset = episodes[:n] if isinstance(episodes[:n], list) else [episodes[i] for i in range(n)]
+    policy = make_policy(args.policy, **_policy_kwargs(args))
+    result = evaluate(policy, subset, human_policy=SETTINGS[args.setting], backend=args.backend,
+                      num_envs=args.num_envs, progress=not args.quiet)
+    title = f"{args.policy} on {args.dataset} ({args.setting}, {n} test episodes, {args.backend})"
+    print(format_table({args.policy: result.metrics}, title))
+    if args.json:
+        out = {
+            "policy": args.policy,
+            "dataset": args.dataset,
+            "setting": args.setting,
+            "backend": args.backend,
+            "episodes": n,
+            "metrics": result.metrics,
+            "records": [r.to_json() for r in result.records],
+        }
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(out, indent=1, allow_nan=True))
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _policy_kwargs(args) -> dict:
+    kw = {}
+    if getattr(args, "checkpoint", None):
+        kw["checkpoint"] = args.checkpoint
+    if args.policy in ("hicrowd",):
+        kw.setdefault("dataset", args.dataset)
+        kw.setdefault("setting", args.setting)
+    return kw
+
+
+def cmd_render(args) -> int:
+    import numpy as np
+
+    import crowdzoo
+    from crowdzoo.policies.base import make_policy
+    from crowdzoo.viz.video import write_video
+
+    env = crowdzoo.parallel_env(dataset=args.dataset, human_policy=SETTINGS[args.setting], split="test",
+                                data_dir=args.data_dir, render_mode="rgb_array", backend=args.backend)
+    policy = make_policy(args.policy, **_policy_kwargs(args))
+    obs, _ = env.reset(options={"episode": args.episode})
+    policy.reset(np.arange(1))
+    frames = [env.render()]
+    info = {}
+    while env.agents:
+        a = policy.act(obs["robot_0"][None])[0]
+        obs, _, _, _, infos = env.step({"robot_0": a})
+        info = infos.get("robot_0", info)
+        frames.append(env.render())
+    out = Path(args.out or f"{args.dataset}_{args.setting}_{args.policy}_{args.episode:04d}.gif")
+    write_video(frames, out, fps=args.fps)
+    outcome = "collision" if info.get("collision") else ("success" if info.get("goal") else "timeout")
+    print(f"wrote {out}: {len(frames)} frames, {outcome}")
+    return 0
+
+
+def cmd_data_stats(args) -> int:
+    if args.dataset == "eth_ucy":
+        from crowdzoo.scenarios import eth_ucy
+
+        print(eth_ucy.format_stats(eth_ucy.stats(args.split, data_dir=args.data_dir)))
+    else:
+        from crowdzoo.scenarios.synthetic import format_stats, stats
+
+        print(format_stats(stats(args.split)))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from crowdzoo import __version__
+
+    p = argparse.ArgumentParser(prog="crowdzoo", description="Robot navigation in dense crowds.")
+    p.add_argument("--version", action="version", version=f"crowdzoo {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    e = sub.add_parser("eval", help="evaluate a robot policy on a test set and print the metrics table")
+    e.add_argument("--policy", required=True)
+    _add_common(e)
+    e.add_argument("--episodes", type=int, default=None, help="first N test episodes (default: all)")
+    e.add_argument("--seed", type=int, default=0, help="seed of stochastic policies")
+    e.add_argument("--json", default=None, help="write metrics and per-episode records here")
+    e.add_argument("--num-envs", type=int, default=16, help="episodes run side by side")
+    e.add_argument("--checkpoint", default=None, help="policy weights (learned policies)")
+    e.add_argument("--quiet", action="store_true", help="no progress bar")
+    e.set_defaults(func=cmd_eval)
+
+    r = sub.add_parser("render", help="write one test episode as a GIF or MP4")
+    r.add_argument("--policy", default="orca")
+    _add_common(r)
+    r.add_argument("--episode", type=int, default=0)
+    r.add_argument("--out", default=None, help="output .gif or .mp4")
+    r.add_argument("--fps", type=int, default=10)
+    r.add_argument("--checkpoint", default=None)
+    r.set_defaults(func=cmd_render)
+
+    d = sub.add_parser("data", help="dataset tools")
+    dsub = d.add_subparsers(dest="data_command", required=True)
+    ds = dsub.add_parser("stats", help="pedestrians per episode, episode length and speeds, beside the paper's")
+    ds.add_argument("--dataset", default="synthetic", choices=["synthetic", "eth_ucy"])
+    ds.add_argument("--split", default="test", choices=["train", "test"])
+    ds.add_argument("--data-dir", default=None)
+    ds.set_defaults(func=cmd_data_stats)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, FileNotFoundError, TypeError) as exc:
+        print(f"crowdzoo: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,171 @@
+"""One source of truth for every constant crowdzoo uses.
+
+Each field is a typed, frozen dataclass attribute whose default is the value of the paper it comes from,
+with a one-line docstring naming that paper. Code that needs a constant takes the config object and reads
+the field; no module repeats a number that lives here.
+
+"HiCrowd" below is Zhu, Yang, Magnusson, Wang, "HiCrowd: Hierarchical Crowd Flow Alignment for Dense Human
+Environments". "ORCA" is van den Berg, Guy, Lin, Manocha, "Reciprocal n-body collision avoidance", ISRR 2011,
+with the parameters of its RVO2 library.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
+
+
+def _check_known(cls: type, kwargs: dict[str, Any]) -> None:
+    valid = sorted(f.name for f in fields(cls))
+    unknown = sorted(set(kwargs) - set(valid))
+    if unknown:
+        raise TypeError(f"{cls.__name__}: unknown option(s) {unknown}; valid options are {valid}")
+
+
+class _Config:
+    """Mixin: `Cfg.make(**kw)` rejects unknown keys with the list of valid ones; `cfg.replace(**kw)` too."""
+
+    @classmethod
+    def make(cls, **kwargs: Any):
+        _check_known(cls, kwargs)
+        return cls(**kwargs)
+
+    def replace(self, **kwargs: Any):
+        _check_known(type(self), kwargs)
+        return replace(self, **kwargs)
+
+
+@dataclass(frozen=True)
+class RobotConfig(_Config):
+    """The unicycle robot of HiCrowd: state (x, y, θ), control (v, ω)."""
+
+    v_max: float = 1.0
+    """Maximum forward speed (m/s). HiCrowd: v ≤ 1 m/s."""
+    v_min: float = 0.0
+    """Minimum forward speed (m/s). HiCrowd's robot does not drive backwards."""
+    omega_max: float = 3.14
+    """Maximum turn rate |ω| (rad/s). HiCrowd: |ω| ≤ 3.14 rad/s."""
+    radius: float = 0.25
+    """Robot body radius (m), used when pedestrians avoid it with ORCA and for drawing."""
+
+
+@dataclass(frozen=True)
+class WorldConfig(_Config):
+    """The batched kinematic world: time step, events and the robot's observation."""
+
+    dt: float = 0.1
+    """Control time step (s). HiCrowd runs its MPC at 10 Hz."""
+    collision_distance: float = 0.5
+    """d_c (m): a robot–pedestrian centre distance below this is a collision. HiCrowd: d_c = 0.5 m."""
+    goal_radius: float = 0.3
+    """The goal counts as reached when the robot's centre is within this distance (m)."""
+    timeout_factor: float = 3.0
+    """Time limit = timeout_factor × straight-line time at v_max. HiCrowd: 3×."""
+    observation_radius: float = 5.0
+    """r_obs (m): the robot observes pedestrians within this range. HiCrowd: r_obs = 5 m."""
+    max_humans_observed: int = 10
+    """K: the robot observes at most this many pedestrians, nearest first."""
+    human_radius: float = 0.25
+    """Pedestrian radius (m) used by ORCA; d_c = robot radius + human radius by default."""
+    stop_speed: float = 0.05
+    """Speed (m/s) under which the robot counts as stopped for the freezing frequency FF."""
+
+
+@dataclass(frozen=True)
+class OrcaConfig(_Config):
+    """ORCA pedestrians. Defaults follow the CrowdNav/HiCrowd simulators' ORCA humans."""
+
+    neighbor_dist: float = 10.0
+    """Neighbours closer than this (m, strict) are considered. RVO2 / CrowdNav default."""
+    max_neighbors: int = 10
+    """At most this many neighbours, nearest first. RVO2 / CrowdNav default."""
+    time_horizon: float = 5.0
+    """ORCA time horizon τ (s). RVO2 / CrowdNav default."""
+    max_speed: float = 1.0
+    """Default pedestrian maximum speed (m/s) for synthetic flows. ETH-UCY online uses 1.75 (below)."""
+    eth_ucy_max_speed: float = 1.75
+    """Maximum speed (m/s) of online (reactive) ETH-UCY pedestrians. HiCrowd: 1.75 m/s."""
+    goal_tolerance: float = 0.3
+    """A pedestrian that comes this close (m) to its destination leaves the scene."""
+
+
+@dataclass(frozen=True)
+class MPCConfig(_Config):
+    """The low-level sampling MPC of HiCrowd (Sec. III-B)."""
+
+    horizon: int = 10
+    """H: prediction horizon in control steps. HiCrowd: H = 10."""
+    beta: float = 0.9
+    """β: discount of the safety cost over the horizon. HiCrowd: β = 0.9."""
+    collision_distance: float = 0.5
+    """d_c (m) inside J_safe = Σ_τ β^τ Σ_i exp(d_c − d_τ^i). HiCrowd: d_c = 0.5 m."""
+    steps_per_decision: int = 10
+    """MPC control steps run for each high-level follow-point decision. HiCrowd: 10."""
+
+
+@dataclass(frozen=True)
+class GroupingConfig(_Config):
+    """DBSCAN grouping of pedestrians and the crowd-following score (HiCrowd Sec. III-C)."""
+
+    eps_position: float = 2.0
+    """ε_p (m): neighbours are closer than this. HiCrowd: ε_p = 2."""
+    eps_heading: float = math.pi / 6
+    """ε_θ (rad): neighbours' headings differ by less than this (wrapped). HiCrowd: ε_θ = π/6."""
+    eps_speed: float = 1.0
+    """ε_v (m/s): neighbours' speeds differ by less than this. HiCrowd: ε_v = 1.0."""
+    sigma_speed: float = 0.5
+    """σ_v (m/s) of the speed-compatibility score s_speed. HiCrowd: σ_v = 0.5."""
+    sigma_heading: float = math.pi / 12
+    """σ_θ (rad) of the heading-compatibility score s_angle. HiCrowd: σ_θ = π/12."""
+    static_speed: float = 0.1
+    """Pedestrians slower than this (m/s) have no reliable heading; see grouping.py for their treatment."""
+
+
+@dataclass(frozen=True)
+class RewardConfig(_Config):
+    """HiCrowd's reward r = r_goal + λ_d r_dist + λ_f r_follow (Sec. III-C)."""
+
+    lambda_dist: float = 1.0
+    """λ_d: weight of the goal-progress term. HiCrowd: λ_d = 1."""
+    lambda_follow: float = 1.0
+    """λ_f: weight of the crowd-following term. HiCrowd: λ_f = 1."""
+    goal_reward: float = 10.0
+    """r_goal on reaching the goal."""
+    collision_penalty: float = -10.0
+    """r_goal on a collision, which also ends the episode (unlike the public HiCrowd code)."""
+
+
+@dataclass(frozen=True)
+class SACConfig(_Config):
+    """SAC hyper-parameters of HiCrowd, passed to stable-baselines3."""
+
+    gamma: float = 0.99
+    """Discount. HiCrowd: γ = 0.99."""
+    batch_size: int = 256
+    """Minibatch size. HiCrowd: 256."""
+    lr_actor: float = 3e-4
+    """Actor learning rate. HiCrowd: 3e-4."""
+    lr_critic: float = 1e-3
+    """Critic learning rate. HiCrowd: 1e-3."""
+    lr_entropy: float = 1e-3
+    """Entropy-temperature learning rate. HiCrowd: 1e-3."""
+    transitions: int = 100_000
+    """Training transitions. HiCrowd: 100k."""
+
+
+@dataclass(frozen=True)
+class Config(_Config):
+    """Everything together; `Config()` is the paper's setting."""
+
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    world: WorldConfig = field(default_factory=WorldConfig)
+    orca: OrcaConfig = field(default_factory=OrcaConfig)
+    mpc: MPCConfig = field(default_factory=MPCConfig)
+    grouping: GroupingConfig = field(default_factory=GroupingConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    sac: SACConfig = field(default_factory=SACConfig)
+
+
+DEFAULT = Config()
+"""The paper's configuration."""

@@ -1,0 +1,255 @@
+"""The batched kinematic crowd world: B envs × N pedestrians, one code path for B = 1 and B > 1.
+
+The world knows no dataset and no RL library. It holds the state as arrays with a leading batch dimension,
+moves the robot with the exact unicycle arc (`crowdzoo.core.robot`), asks a *human behaviour* (replay, ORCA;
+see `crowdzoo.humans`) for the pedestrians' next state, and reports the events: collision, goal, timeout.
+
+Every quantity of env b is computed from env b's rows only, so a batch of 8 envs equals 8 runs of one env,
+bit for bit. Crowd sizes vary by episode: N is the largest crowd in the batch and absent pedestrians carry
+``human_active = False`` (they are nobody's neighbour and are never observed).
+
+Order of one step (all envs together, done envs frozen):
+    1. the robot's (v, ω) is clipped to the limits and the humans' next state is computed from the state at t
+       (humans react to the robot's pose and velocity at t, as in a simultaneous update);
+    2. robot and humans move;
+    3. events: collision (centre distance < d_c to an active pedestrian), goal (within the goal radius),
+       timeout (t ≥ max_steps, a truncation). A collision at the same step as the goal counts as a collision.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, Sequence
+
+import numpy as np
+
+from crowdzoo.config import DEFAULT, Config
+from crowdzoo.core.observation import build_observation
+from crowdzoo.core.robot import clip_control, unicycle_step
+from crowdzoo.scenarios.episode import Episode
+
+
+class HumanBehaviour(Protocol):
+    """How pedestrians move. Implementations live in `crowdzoo.humans`."""
+
+    name: str
+
+    def reset(self, world: "World", env_ids: np.ndarray) -> None:
+        """Set `world.human_pos/vel/active` (and any own state) of `env_ids` for step 0."""
+
+    def step(
+        self, world: "World", pref_override: np.ndarray | None, override: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Next (human_pos (B,N,2), human_vel (B,N,2), human_active (B,N)) from the state at `world.t`.
+
+        `pref_override` (B, N, 2) holds preferred velocities given as actions, used where `override` (B, N) is
+        True; elsewhere the behaviour's own rule applies.
+        """
+
+
+@dataclass
+class StepEvents:
+    """What happened in one world step. All arrays (B,)."""
+
+    collision: np.ndarray
+    """Robot–pedestrian centre distance fell below d_c (terminates)."""
+    goal: np.ndarray
+    """The robot reached its goal (terminates)."""
+    timeout: np.ndarray
+    """The time limit passed without goal or collision (truncates)."""
+    min_distance: np.ndarray
+    """Smallest robot–pedestrian centre distance after the step (m); inf with nobody present."""
+    progress: np.ndarray
+    """Decrease of the robot's distance to its goal over the step (m)."""
+    path_length: np.ndarray
+    """Distance the robot travelled in the step (m)."""
+    active: np.ndarray
+    """Envs that were stepped (not already done before the step)."""
+
+    @property
+    def terminated(self) -> np.ndarray:
+        return self.collision | self.goal
+
+    @property
+    def done(self) -> np.ndarray:
+        return self.collision | self.goal | self.timeout
+
+
+class World:
+    """B envs of the kinematic crowd world.
+
+    Attributes (state, batch first):
+        robot_pose (B, 3) m, m, rad · robot_control (B, 2) m/s, rad/s · robot_goal (B, 2) m
+        human_pos (B, N, 2) m · human_vel (B, N, 2) m/s · human_goal (B, N, 2) m · human_active (B, N) bool
+        human_pref_speed (B, N) m/s
+        track_pos (B, T, N, 2), track_vel (B, T, N, 2), track_active (B, T, N): the episodes' recorded tracks
+        t (B,) steps taken · max_steps (B,) · done (B,) bool
+    """
+
+    def __init__(self, num_envs: int, humans: HumanBehaviour, config: Config = DEFAULT):
+        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        self.config = config
+        self.humans = humans
+        self.num_envs = int(num_envs)
+        self.episodes: list[Episode | None] = [None] * self.num_envs
+        self._allocate(0, 1)
+
+    # ------------------------------------------------------------------ state
+    def _allocate(self, N: int, T: int) -> None:
+        B = self.num_envs
+        self.N, self.T = N, T
+        self.robot_pose = np.zeros((B, 3))
+        self.robot_control = np.zeros((B, 2))
+        self.robot_goal = np.zeros((B, 2))
+        self.human_pos = np.zeros((B, N, 2))
+        self.human_vel = np.zeros((B, N, 2))
+        self.human_goal = np.zeros((B, N, 2))
+        self.human_active = np.zeros((B, N), bool)
+        self.human_pref_speed = np.zeros((B, N))
+        self.num_humans = np.zeros(B, np.int64)
+        self.track_pos = np.zeros((B, T, N, 2))
+        self.track_vel = np.zeros((B, T, N, 2))
+        self.track_active = np.zeros((B, T, N), bool)
+        self.t = np.zeros(B, np.int64)
+        self.max_steps = np.ones(B, np.int64)
+        self.done = np.ones(B, bool)
+
+    def _grow(self, N: int, T: int) -> None:
+        """Enlarge the human and track capacity, keeping every env's state (new rows are absent)."""
+        N, T = max(N, self.N), max(T, self.T)
+        if (N, T) == (self.N, self.T):
+            return
+        old = {k: getattr(self, k) for k in (
+            "human_pos", "human_vel", "human_goal", "human_active", "human_pref_speed",
+            "track_pos", "track_vel", "track_active")}
+        keep = {k: getattr(self, k).copy() for k in (
+            "robot_pose", "robot_control", "robot_goal", "num_humans", "t", "max_steps", "done")}
+        n0, t0 = self.N, self.T
+        self._allocate(N, T)
+        for k, v in keep.items():
+            setattr(self, k, v)
+        for k, v in old.items():
+            new = getattr(self, k)
+            if k.startswith("track"):
+                new[:, :t0, :n0] = v
+            else:
+                new[:, :n0] = v
+
+    def reset(self, episodes: Sequence[Episode], env_ids: Sequence[int] | np.ndarray | None = None) -> None:
+        """Start `episodes[i]` in env `env_ids[i]` (all envs, in order, by default).
+
+        Invalid episodes are rejected here with a ValueError naming the episode (wrong shapes, NaN, an impossible
+        start inside a pedestrian), before any state changes.
+        """
+        ids = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids, dtype=np.int64).reshape(-1)
+        if len(episodes) != len(ids):
+            raise ValueError(f"reset got {len(episodes)} episodes for {len(ids)} envs")
+        if ids.size and (ids.min() < 0 or ids.max() >= self.num_envs):
+            raise ValueError(f"env ids must lie in [0, {self.num_envs}), got {ids.tolist()}")
+        cfg = self.config
+        for ep in episodes:
+            if not isinstance(ep, Episode):
+                raise TypeError(f"reset expects Episode objects, got {type(ep).__name__}")
+            ep.validate(collision_distance=cfg.world.collision_distance)
+            if abs(ep.dt - cfg.world.dt) > 1e-12:
+                raise ValueError(f"episode {ep.name!r} has dt={ep.dt}, the world runs at dt={cfg.world.dt}")
+        self._grow(max(ep.num_humans for ep in episodes), max(ep.num_steps for ep in episodes))
+        for b, ep in zip(ids, episodes):
+            n, T = ep.num_humans, ep.num_steps
+            self.episodes[b] = ep
+            self.track_pos[b] = 0.0
+            self.track_vel[b] = 0.0
+            self.track_active[b] = False
+            self.track_pos[b, :T, :n] = ep.human_positions
+            self.track_vel[b, :T, :n] = ep.human_velocities
+            self.track_active[b, :T, :n] = ep.human_active
+            self.human_goal[b] = 0.0
+            self.human_goal[b, :n] = ep.human_goals
+            self.human_pref_speed[b] = 0.0
+            self.human_pref_speed[b, :n] = ep.human_pref_speed
+            self.num_humans[b] = n
+            self.robot_pose[b] = (ep.robot_start[0], ep.robot_start[1], ep.robot_heading)
+            self.robot_control[b] = 0.0
+            self.robot_goal[b] = ep.robot_goal
+            self.t[b] = 0
+            self.max_steps[b] = ep.max_steps
+            self.done[b] = False
+        self.humans.reset(self, ids)
+
+    # ------------------------------------------------------------------ dynamics
+    def step(
+        self,
+        robot_action: np.ndarray,
+        human_pref: np.ndarray | None = None,
+        human_override: np.ndarray | None = None,
+    ) -> StepEvents:
+        """Advance every env that is not done by one control step.
+
+        Args:
+            robot_action: (B, 2) (v, ω); out-of-range values are clipped to the unicycle limits.
+            human_pref: (B, N, 2) preferred velocities given as human actions (m/s), optional.
+            human_override: (B, N) bool, where `human_pref` replaces the behaviour's own choice.
+        """
+        cfg = self.config
+        B = self.num_envs
+        robot_action = np.asarray(robot_action, dtype=np.float64)
+        if robot_action.shape != (B, 2):
+            raise ValueError(f"robot_action must have shape ({B}, 2), got {robot_action.shape}")
+        if not np.all(np.isfinite(robot_action)):
+            raise ValueError("robot_action holds NaN or inf")
+        live = ~self.done
+        control = clip_control(robot_action, cfg.robot)
+        new_pos, new_vel, new_active = self.humans.step(self, human_pref, human_override)
+        new_pose = unicycle_step(self.robot_pose, control, cfg.world.dt)
+
+        goal_d0 = np.linalg.norm(self.robot_goal - self.robot_pose[:, :2], axis=-1)
+        goal_d1 = np.linalg.norm(self.robot_goal - new_pose[:, :2], axis=-1)
+        step_len = np.linalg.norm(new_pose[:, :2] - self.robot_pose[:, :2], axis=-1)
+
+        live2 = live[:, None]
+        self.robot_pose = np.where(live[:, None], new_pose, self.robot_pose)
+        self.robot_control = np.where(live[:, None], control, self.robot_control)
+        self.human_pos = np.where(live2[..., None], new_pos, self.human_pos)
+        self.human_vel = np.where(live2[..., None], new_vel, self.human_vel)
+        self.human_active = np.where(live2, new_active, self.human_active)
+        self.t = self.t + live
+
+        min_d = self.min_human_distance()
+        collision = live & (min_d < cfg.world.collision_distance)
+        goal = live & ~collision & (goal_d1 < cfg.world.goal_radius)
+        timeout = live & ~collision & ~goal & (self.t >= self.max_steps)
+        self.done = self.done | collision | goal | timeout
+        return StepEvents(
+            collision=collision,
+            goal=goal,
+            timeout=timeout,
+            min_distance=min_d,
+            progress=np.where(live, goal_d0 - goal_d1, 0.0),
+            path_length=np.where(live, step_len, 0.0),
+            active=live,
+        )
+
+    # ------------------------------------------------------------------ queries
+    def min_human_distance(self) -> np.ndarray:
+        """Smallest centre distance from the robot to an active pedestrian (m), inf if none. Shape: (B,)."""
+        if self.N == 0:
+            return np.full(self.num_envs, np.inf)
+        rel = self.human_pos - self.robot_pose[:, None, :2]
+        d = np.sqrt(np.einsum("bni,bni->bn", rel, rel))
+        return np.where(self.human_active, d, np.inf).min(axis=1)
+
+    def robot_velocity(self) -> np.ndarray:
+        """World-frame robot velocity v·(cos θ, sin θ). Shape: (B, 2), m/s."""
+        v = self.robot_control[:, 0]
+        th = self.robot_pose[:, 2]
+        return np.stack([v * np.cos(th), v * np.sin(th)], axis=-1)
+
+    def observe(self) -> tuple[np.ndarray, np.ndarray]:
+        """The robot observations (B, D) float32 and the observed pedestrian indices (B, K), -1 = padding."""
+        w = self.config.world
+        return build_observation(
+            self.robot_pose, self.robot_control, self.robot_goal,
+            self.human_pos, self.human_vel, self.human_active,
+            max_humans=w.max_humans_observed, observation_radius=w.observation_radius,
+        )
