@@ -89,7 +89,7 @@ class CrowdParallelEnv(ParallelEnv):
     ## Arguments
     `crowdzoo.parallel_env(**options)`; options (see `crowdzoo.envs.options.EnvOptions`):
     `dataset="synthetic"`, `human_policy="orca"`, `backend="kinematic"`, `max_humans_observed=10`,
-    `render_mode=None`, `split="train"`, `data_dir=None`, `episodes=None`, `config=crowdzoo.config.DEFAULT`.
+    `max_humans=200` (the capacity of `possible_agents`), `render_mode=None`, `split="train"`, `data_dir=None`, `episodes=None`, `config=crowdzoo.config.DEFAULT`.
     An unknown option raises TypeError listing the valid ones.
 
     ## Version History
@@ -105,7 +105,7 @@ class CrowdParallelEnv(ParallelEnv):
         self._episodes = self.options.episode_set()
         self.world = self.options.make_world(1)
         self._rng = np.random.default_rng()
-        self.possible_agents = [ROBOT]
+        self.possible_agents = [ROBOT] + [human_agent(k) for k in range(self.options.max_humans)]
         self.agents = []
         self._trail: list[np.ndarray] = []
         self._human_trail: list[np.ndarray] = []
@@ -141,10 +141,12 @@ class CrowdParallelEnv(ParallelEnv):
         else:
             index = int(self._rng.integers(len(self._episodes)))
         self.episode = self._episodes[index]
-        self.world.reset([self.episode])
         n = self.episode.num_humans
-        self.possible_agents = [ROBOT] + [human_agent(k) for k in range(n)]
-        self.agents = list(self.possible_agents)
+        if n > self.options.max_humans:
+            raise ValueError(f"episode {self.episode.name!r} has {n} pedestrians, more than max_humans="
+                             f"{self.options.max_humans}; pass a larger max_humans")
+        self.world.reset([self.episode])
+        self.agents = [ROBOT] + [human_agent(k) for k in range(n)]
         self._human_index = {human_agent(k): k for k in range(n)}
         self._entered = self.world.human_active[0, :n].copy()
         self._trail = [self.world.robot_pose[0, :2].copy()]

@@ -25,6 +25,9 @@ class EnvOptions:
     """Robot motion and collision test: "kinematic" (exact unicycle, centre distance) or "mujoco"."""
     max_humans_observed: int = DEFAULT.world.max_humans_observed
     """K, the number of pedestrian slots in the robot observation (nearest first, masked)."""
+    max_humans: int = 200
+    """Capacity of `possible_agents`: robot_0 and human_0 … human_{max_humans−1}. An episode with more
+    pedestrians raises ValueError."""
     render_mode: str | None = None
     """None, "rgb_array" (frames as (H, W, 3) uint8) or "human" (a matplotlib window)."""
     split: str = "train"
@@ -59,6 +62,8 @@ class EnvOptions:
                 raise ValueError(f"unknown {key} {value!r}; valid values are {list(valid)}")
         if not isinstance(self.max_humans_observed, int) or self.max_humans_observed < 0:
             raise ValueError(f"max_humans_observed must be a non-negative int, got {self.max_humans_observed!r}")
+        if not isinstance(self.max_humans, int) or self.max_humans < 0:
+            raise ValueError(f"max_humans must be a non-negative int, got {self.max_humans!r}")
         if not isinstance(self.config, Config):
             raise TypeError(f"config must be a crowdzoo.config.Config, got {type(self.config).__name__}")
 
