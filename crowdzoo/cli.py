@@ -94,7 +94,7 @@ def cmd_data_stats(args) -> int:
     if args.dataset == "eth_ucy":
         from crowdzoo.scenarios import eth_ucy
 
-        print(eth_ucy.format_stats(eth_ucy.stats(args.split, data_dir=args.data_dir)))
+        print(eth_ucy.format_stats(eth_ucy.stats(args.split, data_dir=args.data_dir), args.split))
     else:
         from crowdzoo.scenarios.synthetic import format_stats, stats
 

@@ -19,9 +19,11 @@ robot — the bug of the public HiCrowd code, whose zero padding did.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 ROBOT_FEATURES = ("v", "omega", "cos_heading", "sin_heading", "goal_x", "goal_y")
 ROBOT_DIM = len(ROBOT_FEATURES)
@@ -110,29 +112,70 @@ def build_observation(
         obs: (B, ROBOT_DIM + 5K) float32 flat observations (layout in the module docstring).
         index: (B, K) int, the pedestrian index of each observed slot, -1 for padding.
     """
-    B, N = human_active.shape
-    K = max_humans
-    theta = robot_pose[:, 2]
-    out = np.zeros((B, observation_dim(K)), dtype=np.float64)
-    out[:, 0:2] = robot_control
-    out[:, 2] = np.cos(theta)
-    out[:, 3] = np.sin(theta)
-    out[:, 4:6] = world_to_robot((robot_goal - robot_pose[:, :2])[:, None, :], theta)[:, 0]
-    index = np.full((B, K), -1, dtype=np.int64)
-    if N and K:
-        rel = human_pos - robot_pose[:, None, :2]
-        d2 = np.einsum("bni,bni->bn", rel, rel)
-        visible = human_active & (d2 < observation_radius * observation_radius)
-        key = np.where(visible, d2, np.inf)
-        k = min(K, N)
-        order = np.argsort(key, axis=1, kind="stable")[:, :k]
-        seen = np.take_along_axis(visible, order, axis=1)
-        index[:, :k] = np.where(seen, order, -1)
-        p = world_to_robot(np.take_along_axis(rel, order[..., None], axis=1), theta)
-        v = world_to_robot(np.take_along_axis(human_vel, order[..., None], axis=1), theta)
-        feats = np.concatenate([p, v], axis=-1) * seen[..., None]
-        humans = np.zeros((B, K, HUMAN_DIM))
-        humans[:, :k] = feats
-        out[:, ROBOT_DIM : ROBOT_DIM + HUMAN_DIM * K] = humans.reshape(B, K * HUMAN_DIM)
-        out[:, ROBOT_DIM + HUMAN_DIM * K : ROBOT_DIM + HUMAN_DIM * K + k] = seen
-    return out.astype(np.float32), index
+    B = robot_pose.shape[0]
+    out = np.zeros((B, observation_dim(max_humans)), dtype=np.float32)
+    index = np.full((B, max_humans), -1, dtype=np.int64)
+    _observe_kernel(
+        np.ascontiguousarray(robot_pose, dtype=np.float64),
+        np.ascontiguousarray(robot_control, dtype=np.float64),
+        np.ascontiguousarray(robot_goal, dtype=np.float64),
+        np.ascontiguousarray(human_pos, dtype=np.float64),
+        np.ascontiguousarray(human_vel, dtype=np.float64),
+        np.ascontiguousarray(human_active, dtype=np.bool_),
+        float(observation_radius) ** 2,
+        out,
+        index,
+    )
+    return out, index
+
+
+@njit(cache=True)
+def _observe_kernel(pose, control, goal, hpos, hvel, active, r2, out, index):
+    B, N = active.shape
+    K = index.shape[1]
+    d2 = np.empty(N)
+    order = np.empty(N, np.int64)
+    for b in range(B):
+        c = math.cos(pose[b, 2])
+        s = math.sin(pose[b, 2])
+        out[b, 0] = control[b, 0]
+        out[b, 1] = control[b, 1]
+        out[b, 2] = c
+        out[b, 3] = s
+        gx = goal[b, 0] - pose[b, 0]
+        gy = goal[b, 1] - pose[b, 1]
+        out[b, 4] = c * gx + s * gy
+        out[b, 5] = -s * gx + c * gy
+        m = 0
+        for n in range(N):
+            if active[b, n]:
+                dx = hpos[b, n, 0] - pose[b, 0]
+                dy = hpos[b, n, 1] - pose[b, 1]
+                dd = dx * dx + dy * dy
+                if dd < r2:
+                    # insertion into the sorted list of the nearest (ties keep index order)
+                    j = m if m < K else K
+                    if j == K and dd >= d2[K - 1]:
+                        continue
+                    while j > 0 and d2[j - 1] > dd:
+                        if j < K:
+                            d2[j] = d2[j - 1]
+                            order[j] = order[j - 1]
+                        j -= 1
+                    d2[j] = dd
+                    order[j] = n
+                    if m < K:
+                        m += 1
+        for k in range(m):
+            n = order[k]
+            dx = hpos[b, n, 0] - pose[b, 0]
+            dy = hpos[b, n, 1] - pose[b, 1]
+            vx = hvel[b, n, 0]
+            vy = hvel[b, n, 1]
+            base = ROBOT_DIM + HUMAN_DIM * k
+            out[b, base] = c * dx + s * dy
+            out[b, base + 1] = -s * dx + c * dy
+            out[b, base + 2] = c * vx + s * vy
+            out[b, base + 3] = -s * vx + c * vy
+            out[b, ROBOT_DIM + HUMAN_DIM * K + k] = 1.0
+            index[b, k] = n
