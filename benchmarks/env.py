@@ -25,19 +25,26 @@ from crowdzoo.scenarios.episode import Episode, finite_difference_velocities
 CROWDNAV = {5: 3400.0, 20: 162.0}
 
 
-def crowd_episode(n: int, seed: int, steps: int = 4000) -> Episode:
-    """n pedestrians walking between random points of a square at 0.3 agents/m² (always n in the scene),
-    the robot crossing it; a long time limit so episodes rarely end inside a timed run."""
+def crowd_episode(n: int, seed: int, steps: int = 100) -> Episode:
+    """n pedestrians at 0.3 agents/m², each walking at 1 m/s towards a far destination in a random direction, so
+    all n stay in the scene for the whole 10 s episode; the robot starts in the middle. Envs reset when the
+    episode ends (time limit or collision), and resets count in the rate, as in training."""
     rng = np.random.default_rng(seed)
     side = np.sqrt(n / 0.3)
     T = steps + 1
     start = rng.uniform(0, side, (n, 2))
-    goal = rng.uniform(0, side, (n, 2))
+    start = start[np.hypot(*(start - side / 2).T) > 1.0][: n]
+    while len(start) < n:
+        p = rng.uniform(0, side, 2)
+        if np.hypot(*(p - side / 2)) > 1.0:
+            start = np.vstack([start, p])
+    ang = rng.uniform(-np.pi, np.pi, n)
+    goal = start + 50.0 * np.stack([np.cos(ang), np.sin(ang)], 1)
     pos = np.broadcast_to(start, (T, n, 2)).copy()
     active = np.ones((T, n), bool)
     return Episode(
         name=f"bench/{n}", dataset="synthetic", scene="bench", seed=seed, dt=0.1,
-        robot_start=np.array([-1.0, side / 2]), robot_goal=np.array([side + 500.0, side / 2]), robot_heading=0.0,
+        robot_start=np.array([side / 2, side / 2]), robot_goal=np.array([side / 2 + 50.0, side / 2]), robot_heading=0.0,
         time_limit=steps * 0.1, human_positions=pos, human_velocities=finite_difference_velocities(pos, active, 0.1),
         human_active=active, human_goals=goal, human_pref_speed=np.full(n, 1.0),
     )
@@ -63,10 +70,14 @@ def time_parallel(n: int, seconds: float) -> float:
     env.reset(seed=0)
     act = {"robot_0": np.array([0.02, 0.0])}
     for _ in range(20):
+        if not env.agents:
+            env.reset()
         env.step(act)
     steps, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < seconds:
         for _ in range(20):
+            if not env.agents:
+                env.reset()
             env.step(act)
         steps += 20
     return steps / (time.perf_counter() - t0)

@@ -13,7 +13,10 @@ and straight when ω = 0. Near ω = 0 the same arc is evaluated in the algebraic
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from crowdzoo.config import RobotConfig
 
@@ -37,18 +40,32 @@ def unicycle_step(pose: np.ndarray, control: np.ndarray, dt: float) -> np.ndarra
     Returns:
         (B, 3) the new pose; θ is wrapped to (−π, π].
     """
-    v = control[..., 0]
-    w = control[..., 1]
-    theta = pose[..., 2]
-    half = 0.5 * w * dt
-    # sinc(half) = sin(half)/half; np.sinc is the normalised sinc, hence the division by π.
-    chord = v * dt * np.sinc(half / np.pi)
-    mid = theta + half
-    out = np.empty_like(pose, dtype=np.float64)
-    out[..., 0] = pose[..., 0] + chord * np.cos(mid)
-    out[..., 1] = pose[..., 1] + chord * np.sin(mid)
-    out[..., 2] = wrap_angle(theta + w * dt)
+    pose = np.ascontiguousarray(pose, dtype=np.float64).reshape(-1, 3)
+    control = np.ascontiguousarray(control, dtype=np.float64).reshape(-1, 2)
+    out = np.empty_like(pose)
+    _arc_batch(pose, control, float(dt), out)
     return out
+
+
+@njit(cache=True)
+def _arc_batch(pose, control, dt, out):
+    for b in range(pose.shape[0]):
+        arc_step(pose[b, 0], pose[b, 1], pose[b, 2], control[b, 0], control[b, 1], dt, out[b])
+
+
+@njit(cache=True)
+def arc_step(x, y, theta, v, w, dt, out):
+    """One exact arc step of one robot, written into out[0:3] (x, y, θ wrapped to (−π, π])."""
+    half = 0.5 * w * dt
+    sinc = 1.0 if half == 0.0 else math.sin(half) / half
+    if abs(half) < 1e-4:  # series of sin(h)/h: exact to double precision here, and no 0/0
+        sinc = 1.0 - half * half / 6.0
+    chord = v * dt * sinc
+    mid = theta + half
+    out[0] = x + chord * math.cos(mid)
+    out[1] = y + chord * math.sin(mid)
+    a = theta + w * dt
+    out[2] = math.pi - ((math.pi - a) % (2.0 * math.pi))
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:

@@ -19,13 +19,15 @@ Order of one step (all envs together, done envs frozen):
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 from typing import Protocol, Sequence
 
 import numpy as np
+from numba import njit
 
 from crowdzoo.config import DEFAULT, Config
 from crowdzoo.core.observation import build_observation
-from crowdzoo.core.robot import clip_control, unicycle_step
+from crowdzoo.core.robot import arc_step, clip_control
 from crowdzoo.scenarios.episode import Episode
 
 
@@ -201,43 +203,32 @@ class World:
         live = ~self.done
         control = clip_control(robot_action, cfg.robot)
         new_pos, new_vel, new_active = self.humans.step(self, human_pref, human_override)
-        new_pose = unicycle_step(self.robot_pose, control, cfg.world.dt)
-
-        goal_d0 = np.linalg.norm(self.robot_goal - self.robot_pose[:, :2], axis=-1)
-        goal_d1 = np.linalg.norm(self.robot_goal - new_pose[:, :2], axis=-1)
-        step_len = np.linalg.norm(new_pose[:, :2] - self.robot_pose[:, :2], axis=-1)
-
-        live2 = live[:, None]
-        self.robot_pose = np.where(live[:, None], new_pose, self.robot_pose)
-        self.robot_control = np.where(live[:, None], control, self.robot_control)
-        self.human_pos = np.where(live2[..., None], new_pos, self.human_pos)
-        self.human_vel = np.where(live2[..., None], new_vel, self.human_vel)
-        self.human_active = np.where(live2, new_active, self.human_active)
-        self.t = self.t + live
-
-        min_d = self.min_human_distance()
-        collision = live & (min_d < cfg.world.collision_distance)
-        goal = live & ~collision & (goal_d1 < cfg.world.goal_radius)
-        timeout = live & ~collision & ~goal & (self.t >= self.max_steps)
-        self.done = self.done | collision | goal | timeout
+        B = self.num_envs
+        collision = np.zeros(B, bool)
+        goal = np.zeros(B, bool)
+        timeout = np.zeros(B, bool)
+        min_d = np.empty(B)
+        progress = np.zeros(B)
+        step_len = np.zeros(B)
+        _advance(
+            self.robot_pose, self.robot_control, self.robot_goal, self.human_pos, self.human_vel, self.human_active,
+            self.t, self.max_steps, self.done, control,
+            np.ascontiguousarray(new_pos, dtype=np.float64), np.ascontiguousarray(new_vel, dtype=np.float64),
+            np.ascontiguousarray(new_active, dtype=np.bool_),
+            cfg.world.dt, cfg.world.collision_distance, cfg.world.goal_radius,
+            collision, goal, timeout, min_d, progress, step_len,
+        )
         return StepEvents(
-            collision=collision,
-            goal=goal,
-            timeout=timeout,
-            min_distance=min_d,
-            progress=np.where(live, goal_d0 - goal_d1, 0.0),
-            path_length=np.where(live, step_len, 0.0),
-            active=live,
+            collision=collision, goal=goal, timeout=timeout, min_distance=min_d,
+            progress=progress, path_length=step_len, active=live,
         )
 
     # ------------------------------------------------------------------ queries
     def min_human_distance(self) -> np.ndarray:
         """Smallest centre distance from the robot to an active pedestrian (m), inf if none. Shape: (B,)."""
-        if self.N == 0:
-            return np.full(self.num_envs, np.inf)
-        rel = self.human_pos - self.robot_pose[:, None, :2]
-        d = np.sqrt(np.einsum("bni,bni->bn", rel, rel))
-        return np.where(self.human_active, d, np.inf).min(axis=1)
+        out = np.empty(self.num_envs)
+        _min_distance_batch(self.robot_pose, self.human_pos, self.human_active, out)
+        return out
 
     def robot_velocity(self) -> np.ndarray:
         """World-frame robot velocity v·(cos θ, sin θ). Shape: (B, 2), m/s."""
@@ -253,3 +244,66 @@ class World:
             self.human_pos, self.human_vel, self.human_active,
             max_humans=w.max_humans_observed, observation_radius=w.observation_radius,
         )
+
+
+@njit(cache=True)
+def _min_distance(pose, hpos, active):
+    best = np.inf
+    for n in range(active.shape[0]):
+        if active[n]:
+            dx = hpos[n, 0] - pose[0]
+            dy = hpos[n, 1] - pose[1]
+            d = math.sqrt(dx * dx + dy * dy)
+            if d < best:
+                best = d
+    return best
+
+
+@njit(cache=True)
+def _min_distance_batch(pose, hpos, active, out):
+    for b in range(pose.shape[0]):
+        out[b] = _min_distance(pose[b], hpos[b], active[b])
+
+
+@njit(cache=True)
+def _advance(pose, control_state, goal, hpos, hvel, hactive, t, max_steps, done, control,
+             new_pos, new_vel, new_active, dt, dc, goal_r,
+             collision, goal_hit, timeout, min_d, progress, step_len):
+    """Move every live env by one step in place and record its events (see `World.step`)."""
+    B, N = hactive.shape
+    nxt = np.empty(3)
+    for b in range(B):
+        if done[b]:
+            min_d[b] = _min_distance(pose[b], hpos[b], hactive[b])
+            continue
+        arc_step(pose[b, 0], pose[b, 1], pose[b, 2], control[b, 0], control[b, 1], dt, nxt)
+        gx0 = goal[b, 0] - pose[b, 0]
+        gy0 = goal[b, 1] - pose[b, 1]
+        gx1 = goal[b, 0] - nxt[0]
+        gy1 = goal[b, 1] - nxt[1]
+        d1 = math.sqrt(gx1 * gx1 + gy1 * gy1)
+        progress[b] = math.sqrt(gx0 * gx0 + gy0 * gy0) - d1
+        sx = nxt[0] - pose[b, 0]
+        sy = nxt[1] - pose[b, 1]
+        step_len[b] = math.sqrt(sx * sx + sy * sy)
+        pose[b, 0] = nxt[0]
+        pose[b, 1] = nxt[1]
+        pose[b, 2] = nxt[2]
+        control_state[b, 0] = control[b, 0]
+        control_state[b, 1] = control[b, 1]
+        for n in range(N):
+            hpos[b, n, 0] = new_pos[b, n, 0]
+            hpos[b, n, 1] = new_pos[b, n, 1]
+            hvel[b, n, 0] = new_vel[b, n, 0]
+            hvel[b, n, 1] = new_vel[b, n, 1]
+            hactive[b, n] = new_active[b, n]
+        t[b] += 1
+        m = _min_distance(pose[b], hpos[b], hactive[b])
+        min_d[b] = m
+        if m < dc:
+            collision[b] = True
+        elif d1 < goal_r:
+            goal_hit[b] = True
+        elif t[b] >= max_steps[b]:
+            timeout[b] = True
+        done[b] = collision[b] or goal_hit[b] or timeout[b]

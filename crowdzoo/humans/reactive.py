@@ -21,7 +21,10 @@ for ETH-UCY.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from crowdzoo.config import DEFAULT, OrcaConfig
 from crowdzoo.humans.orca import orca_step
@@ -63,40 +66,107 @@ class OrcaHumans:
         cfg = world.config
         dt = cfg.world.dt
         B, N = world.num_envs, world.N
-        pos, vel, active = world.human_pos, world.human_vel, world.human_active
-        to_goal = world.human_goal - pos
-        dist = np.sqrt(np.einsum("bni,bni->bn", to_goal, to_goal))
-        speed = np.minimum(world.human_pref_speed, dist / dt)
-        scale = np.divide(speed, dist, out=np.zeros_like(dist), where=dist > 0)
-        pref = to_goal * scale[..., None]
-        if override is not None and pref_override is not None:
-            pref = np.where(override[..., None], pref_override, pref)
-
-        # The robot joins as agent N: seen by everyone, its own result discarded.
-        all_pos = np.concatenate([pos, world.robot_pose[:, None, :2]], axis=1)
-        all_vel = np.concatenate([vel, world.robot_velocity()[:, None]], axis=1)
-        all_pref = np.concatenate([pref, world.robot_velocity()[:, None]], axis=1)
+        has_override = override is not None and pref_override is not None
+        all_pos = np.empty((B, N + 1, 2))
+        all_vel = np.empty((B, N + 1, 2))
+        all_pref = np.empty((B, N + 1, 2))
         radius = np.empty((B, N + 1))
-        radius[:, :N] = cfg.world.human_radius
-        radius[:, N] = cfg.robot.radius
-        vmax = np.concatenate([self.max_speed, np.full((B, 1), cfg.robot.v_max)], axis=1)
-        mask = np.concatenate([active, np.ones((B, 1), bool)], axis=1)
+        vmax = np.empty((B, N + 1))
+        mask = np.empty((B, N + 1), bool)
+        _prepare(
+            world.human_pos, world.human_vel, world.human_goal, world.human_pref_speed, world.human_active,
+            world.robot_pose, world.robot_control, self.max_speed,
+            pref_override if has_override else np.zeros((B, N, 2)),
+            override if has_override else np.zeros((B, N), bool),
+            dt, cfg.world.human_radius, cfg.robot.radius, cfg.robot.v_max,
+            all_pos, all_vel, all_pref, radius, vmax, mask,
+        )
         new_vel = orca_step(
             all_pos, all_vel, all_pref, radius, vmax,
             dt=dt, neighbor_dist=self.orca.neighbor_dist, max_neighbors=self.orca.max_neighbors,
             time_horizon=self.orca.time_horizon, mask=mask,
-        )[:, :N]
-        new_vel = np.where(active[..., None], new_vel, 0.0)
-        new_pos = np.where(active[..., None], pos + new_vel * dt, pos)
+        )
+        new_pos = np.empty((B, N, 2))
+        out_vel = np.empty((B, N, 2))
+        new_active = np.empty((B, N), bool)
+        _finish(
+            world.human_pos, world.human_active, world.human_goal, new_vel, self.entry,
+            world.track_pos, world.track_vel, world.t, dt, self.orca.goal_tolerance ** 2,
+            new_pos, out_vel, new_active,
+        )
+        return new_pos, out_vel, new_active
 
-        # Leave on arrival; enter when the track starts.
-        gap = world.human_goal - new_pos
-        arrived = active & (np.einsum("bni,bni->bn", gap, gap) < self.orca.goal_tolerance**2)
-        new_active = active & ~arrived
-        t1 = np.minimum(world.t + 1, world.T - 1)
-        rows = np.arange(B)
-        entering = self.entry == t1[:, None]
-        new_pos = np.where(entering[..., None], world.track_pos[rows, t1], new_pos)
-        new_vel = np.where(entering[..., None], world.track_vel[rows, t1], new_vel)
-        new_active = new_active | entering
-        return new_pos, new_vel, new_active
+
+@njit(cache=True)
+def _prepare(pos, vel, goal, pref_speed, active, robot_pose, robot_control, max_speed, pref_override, override,
+             dt, human_radius, robot_radius, robot_vmax, all_pos, all_vel, all_pref, radius, vmax, mask):
+    """ORCA inputs: the pedestrians (preferred velocity towards the destination, or the action given) and the
+    robot as agent N with its current velocity."""
+    B, N = active.shape
+    for b in range(B):
+        for n in range(N):
+            all_pos[b, n, 0] = pos[b, n, 0]
+            all_pos[b, n, 1] = pos[b, n, 1]
+            all_vel[b, n, 0] = vel[b, n, 0]
+            all_vel[b, n, 1] = vel[b, n, 1]
+            if override[b, n]:
+                all_pref[b, n, 0] = pref_override[b, n, 0]
+                all_pref[b, n, 1] = pref_override[b, n, 1]
+            else:
+                gx = goal[b, n, 0] - pos[b, n, 0]
+                gy = goal[b, n, 1] - pos[b, n, 1]
+                d = math.sqrt(gx * gx + gy * gy)
+                s = 0.0
+                if d > 0.0:
+                    s = min(pref_speed[b, n], d / dt) / d
+                all_pref[b, n, 0] = gx * s
+                all_pref[b, n, 1] = gy * s
+            radius[b, n] = human_radius
+            vmax[b, n] = max_speed[b, n]
+            mask[b, n] = active[b, n]
+        th = robot_pose[b, 2]
+        v = robot_control[b, 0]
+        all_pos[b, N, 0] = robot_pose[b, 0]
+        all_pos[b, N, 1] = robot_pose[b, 1]
+        all_vel[b, N, 0] = v * math.cos(th)
+        all_vel[b, N, 1] = v * math.sin(th)
+        all_pref[b, N, 0] = all_vel[b, N, 0]
+        all_pref[b, N, 1] = all_vel[b, N, 1]
+        radius[b, N] = robot_radius
+        vmax[b, N] = robot_vmax
+        mask[b, N] = True
+
+
+@njit(cache=True)
+def _finish(pos, active, goal, orca_vel, entry, track_pos, track_vel, t, dt, tol2, new_pos, new_vel, new_active):
+    """Integrate, let arrivals leave, and bring in pedestrians whose tracks start at the next step."""
+    B, N = active.shape
+    T = track_pos.shape[1]
+    for b in range(B):
+        t1 = min(t[b] + 1, T - 1)
+        for n in range(N):
+            if active[b, n]:
+                vx = orca_vel[b, n, 0]
+                vy = orca_vel[b, n, 1]
+                px = pos[b, n, 0] + vx * dt
+                py = pos[b, n, 1] + vy * dt
+                gx = goal[b, n, 0] - px
+                gy = goal[b, n, 1] - py
+                on = gx * gx + gy * gy >= tol2
+            else:
+                vx = 0.0
+                vy = 0.0
+                px = pos[b, n, 0]
+                py = pos[b, n, 1]
+                on = False
+            if entry[b, n] == t1:
+                px = track_pos[b, t1, n, 0]
+                py = track_pos[b, t1, n, 1]
+                vx = track_vel[b, t1, n, 0]
+                vy = track_vel[b, t1, n, 1]
+                on = True
+            new_pos[b, n, 0] = px
+            new_pos[b, n, 1] = py
+            new_vel[b, n, 0] = vx
+            new_vel[b, n, 1] = vy
+            new_active[b, n] = on
