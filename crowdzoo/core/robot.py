@@ -53,19 +53,39 @@ def _arc_batch(pose, control, dt, out):
         arc_step(pose[b, 0], pose[b, 1], pose[b, 2], control[b, 0], control[b, 1], dt, out[b])
 
 
+SMALL_HALF_TURN = 1e-6
+"""Below this |ω dt / 2| the sinc is evaluated by its series 1 − h²/6 (exact to double precision there)."""
+
+
+@njit(cache=True, inline="always")
+def wrap_scalar(a):
+    """Wrap one angle to (−π, π]; angles already inside are returned unchanged."""
+    if -math.pi < a <= math.pi:
+        return a
+    return math.pi - (math.pi - a) % (2.0 * math.pi)
+
+
+@njit(cache=True, inline="always")
+def arc(x, y, theta, v, w, dt):
+    """One exact arc step of one robot: chord v·dt·sinc(ω dt/2) along θ + ω dt/2. Returns x', y', θ + ω dt
+    (not wrapped). The single implementation the world and the MPC share."""
+    half = 0.5 * w * dt
+    if abs(half) < SMALL_HALF_TURN:
+        sinc = 1.0 - half * half / 6.0
+    else:
+        sinc = math.sin(half) / half
+    chord = v * dt * sinc
+    mid = theta + half
+    return x + chord * math.cos(mid), y + chord * math.sin(mid), theta + w * dt
+
+
 @njit(cache=True)
 def arc_step(x, y, theta, v, w, dt, out):
     """One exact arc step of one robot, written into out[0:3] (x, y, θ wrapped to (−π, π])."""
-    half = 0.5 * w * dt
-    sinc = 1.0 if half == 0.0 else math.sin(half) / half
-    if abs(half) < 1e-4:  # series of sin(h)/h: exact to double precision here, and no 0/0
-        sinc = 1.0 - half * half / 6.0
-    chord = v * dt * sinc
-    mid = theta + half
-    out[0] = x + chord * math.cos(mid)
-    out[1] = y + chord * math.sin(mid)
-    a = theta + w * dt
-    out[2] = math.pi - ((math.pi - a) % (2.0 * math.pi))
+    nx, ny, nt = arc(x, y, theta, v, w, dt)
+    out[0] = nx
+    out[1] = ny
+    out[2] = wrap_scalar(nt)
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
