@@ -1,4 +1,4 @@
-"""The `crowdzoo` command line: eval, render, data."""
+"""The `crowdzoo` command line: eval, render, train, rollout, data."""
 
 from __future__ import annotations
 
@@ -102,6 +102,42 @@ def cmd_data_stats(args) -> int:
     return 0
 
 
+TRAINERS = {
+    "hicrowd": "crowdzoo.train.hicrowd",
+    "sarl": "crowdzoo.train.sarl",
+    "crowdattn": "crowdzoo.train.crowdattn",
+}
+"""method -> module with `main(args) -> int`."""
+
+
+def cmd_train(args) -> int:
+    import importlib
+
+    try:
+        mod = importlib.import_module(TRAINERS[args.method])
+    except ModuleNotFoundError as exc:
+        if exc.name in ("torch", "stable_baselines3", "rsl_rl", "tensordict"):
+            raise ModuleNotFoundError(
+                f'training needs the train extra ({exc.name} is missing): pip install "crowdzoo[train]"'
+            ) from exc
+        raise
+    return int(mod.main(args) or 0)
+
+
+def _extra_commands():
+    """Sub-commands that live with their subsystem (e.g. `rollout` in crowdzoo.mujoco.rollout)."""
+    import importlib
+
+    out = []
+    for mod in ("crowdzoo.mujoco.rollout",):
+        try:
+            out.append(importlib.import_module(mod).register)
+        except ModuleNotFoundError as exc:
+            if exc.name != mod:
+                raise
+    return out
+
+
 def build_parser() -> argparse.ArgumentParser:
     from crowdzoo import __version__
 
@@ -128,6 +164,22 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--fps", type=int, default=10)
     r.add_argument("--checkpoint", default=None)
     r.set_defaults(func=cmd_render)
+
+    t = sub.add_parser("train", help="train a learned robot policy (hicrowd, sarl, crowdattn)")
+    t.add_argument("method", choices=list(TRAINERS))
+    t.add_argument("--algo", default=None, help="hicrowd: sac or ppo")
+    _add_common(t)
+    t.add_argument("--lambda-f", type=float, default=None, help="hicrowd: weight of the crowd-following reward")
+    t.add_argument("--transitions", type=int, default=None, help="training transitions (default: the paper's)")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--num-envs", type=int, default=None)
+    t.add_argument("--out", default=None, help="run folder (checkpoint, curves, TensorBoard logs)")
+    t.add_argument("--eval-episodes", type=int, default=None, help="held-out episodes per learning-curve point")
+    t.add_argument("--quiet", action="store_true")
+    t.set_defaults(func=cmd_train)
+
+    for register in _extra_commands():
+        register(sub)
 
     d = sub.add_parser("data", help="dataset tools")
     dsub = d.add_subparsers(dest="data_command", required=True)

@@ -43,12 +43,12 @@ def unicycle_step(pose: np.ndarray, control: np.ndarray, dt: float) -> np.ndarra
     pose = np.ascontiguousarray(pose, dtype=np.float64).reshape(-1, 3)
     control = np.ascontiguousarray(control, dtype=np.float64).reshape(-1, 2)
     out = np.empty_like(pose)
-    _arc_batch(pose, control, float(dt), out)
+    arc_batch(pose, control, float(dt), out)
     return out
 
 
 @njit(cache=True)
-def _arc_batch(pose, control, dt, out):
+def arc_batch(pose, control, dt, out):
     for b in range(pose.shape[0]):
         arc_step(pose[b, 0], pose[b, 1], pose[b, 2], control[b, 0], control[b, 1], dt, out[b])
 

@@ -27,8 +27,11 @@ from numba import njit
 
 from crowdzoo.config import DEFAULT, Config
 from crowdzoo.core.observation import build_observation
-from crowdzoo.core.robot import arc_step, clip_control
+from crowdzoo.core.robot import arc_batch, clip_control
 from crowdzoo.scenarios.episode import Episode
+
+
+_NO_CONTACT = np.zeros(0, bool)
 
 
 class HumanBehaviour(Protocol):
@@ -203,6 +206,7 @@ class World:
         live = ~self.done
         control = clip_control(robot_action, cfg.robot)
         new_pos, new_vel, new_active = self.humans.step(self, human_pref, human_override)
+        new_pose, contact = self._move_robot(control, new_pos, new_active)
         B = self.num_envs
         collision = np.zeros(B, bool)
         goal = np.zeros(B, bool)
@@ -212,7 +216,7 @@ class World:
         step_len = np.zeros(B)
         _advance(
             self.robot_pose, self.robot_control, self.robot_goal, self.human_pos, self.human_vel, self.human_active,
-            self.t, self.max_steps, self.done, control,
+            self.t, self.max_steps, self.done, control, new_pose, contact, contact is not _NO_CONTACT,
             np.ascontiguousarray(new_pos, dtype=np.float64), np.ascontiguousarray(new_vel, dtype=np.float64),
             np.ascontiguousarray(new_active, dtype=np.bool_),
             cfg.world.dt, cfg.world.collision_distance, cfg.world.goal_radius,
@@ -222,6 +226,17 @@ class World:
             collision=collision, goal=goal, timeout=timeout, min_distance=min_d,
             progress=progress, path_length=step_len, active=live,
         )
+
+    def _move_robot(self, control: np.ndarray, new_human_pos: np.ndarray, new_human_active: np.ndarray):
+        """The robot's next pose (B, 3) under `control` (B, 2), and per-env contact flags (B,) bool.
+
+        The kinematic world integrates the exact arc and reports no contacts (collisions are then decided by centre
+        distance). A physics backend overrides this: it drives the robot and returns the pose read from the
+        simulation and whether a robot–pedestrian contact happened, which then is the collision event.
+        """
+        out = np.empty_like(self.robot_pose)
+        arc_batch(self.robot_pose, control, self.config.world.dt, out)
+        return out, _NO_CONTACT
 
     # ------------------------------------------------------------------ queries
     def min_human_distance(self) -> np.ndarray:
@@ -266,17 +281,16 @@ def _min_distance_batch(pose, hpos, active, out):
 
 
 @njit(cache=True)
-def _advance(pose, control_state, goal, hpos, hvel, hactive, t, max_steps, done, control,
-             new_pos, new_vel, new_active, dt, dc, goal_r,
+def _advance(pose, control_state, goal, hpos, hvel, hactive, t, max_steps, done, control, new_pose, contact,
+             use_contact, new_pos, new_vel, new_active, dt, dc, goal_r,
              collision, goal_hit, timeout, min_d, progress, step_len):
     """Move every live env by one step in place and record its events (see `World.step`)."""
     B, N = hactive.shape
-    nxt = np.empty(3)
     for b in range(B):
         if done[b]:
             min_d[b] = _min_distance(pose[b], hpos[b], hactive[b])
             continue
-        arc_step(pose[b, 0], pose[b, 1], pose[b, 2], control[b, 0], control[b, 1], dt, nxt)
+        nxt = new_pose[b]
         gx0 = goal[b, 0] - pose[b, 0]
         gy0 = goal[b, 1] - pose[b, 1]
         gx1 = goal[b, 0] - nxt[0]
@@ -300,7 +314,7 @@ def _advance(pose, control_state, goal, hpos, hvel, hactive, t, max_steps, done,
         t[b] += 1
         m = _min_distance(pose[b], hpos[b], hactive[b])
         min_d[b] = m
-        if m < dc:
+        if (contact[b] if use_contact else m < dc):
             collision[b] = True
         elif d1 < goal_r:
             goal_hit[b] = True

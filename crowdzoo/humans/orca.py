@@ -1,0 +1,851 @@
+"""ORCA pedestrians: RVO2-exact optimal reciprocal collision avoidance, batched and compiled with numba.
+
+Reference: J. van den Berg, S. J. Guy, M. Lin, D. Manocha, "Reciprocal n-body collision avoidance",
+Robotics Research (ISRR 2009), Springer Tracts in Advanced Robotics 70, 2011, pp. 3-19; and its reference
+implementation, the RVO2 library (van den Berg, Guy, Snape, Lin, Manocha, UNC; Apache-2.0), whose agent-only
+`RVOSimulator::doStep` this module reproduces step for step, in float64.
+
+The algorithm (one call of :func:`orca_step` is one RVO2 ``doStep`` without the position update):
+
+1. **Neighbours.** Each present agent takes up to ``max_neighbors`` other present agents whose squared
+   distance is strictly below ``neighbor_dist**2``, keeping the nearest, sorted by ascending squared distance.
+   RVO2 finds them with a kd-tree; crowdzoo uses a uniform grid (cell list) per environment, visited in rings
+   of cells around the agent's cell and stopped as soon as no unvisited cell can hold a closer agent. The set
+   and order are the same as RVO2's, except among neighbours at *exactly* equal squared distance: crowdzoo
+   puts the lower agent index first (and keeps it when only one fits), RVO2 keeps the one its kd-tree visits
+   first. This only shows in perfectly symmetric scenes.
+2. **ORCA half-planes** (paper Sec. 4, Eq. 6), one per neighbour, in neighbour order, from the *current*
+   velocities. With relative position ``p = p_j - p_i``, relative velocity ``v = v_i - v_j``, combined
+   radius ``R = r_i + r_j`` and ``w = v - p / tau``: if the agents do not overlap (``|p|^2 > R^2``), ``v``
+   is projected onto the truncated velocity obstacle: onto its cut-off circle when ``w . p < 0`` and
+   ``(w . p)^2 > R^2 |w|^2``, else onto the left leg if ``det(p, w) > 0`` (strict) and the right leg
+   otherwise. If they overlap, the cut-off circle of time ``dt`` (``1/dt`` instead of ``1/tau``) is used.
+   The projection gives the smallest change ``u``; each agent takes half of it (reciprocity):
+   the half-plane passes through ``v_i + u / 2``.
+3. **Linear programs** (paper Sec. 5): ``linear_program2`` finds the velocity in the ``max_speed`` disc closest
+   to the preferred velocity that satisfies all half-planes, adding them one at a time (``linear_program1``
+   solves the one-dimensional problem on a constraint line). If that is infeasible it returns the first line
+   it failed on, and ``linear_program3`` minimises the largest violation of the remaining half-planes
+   (a 3-D LP solved as 2-D LPs on projected lines). The branches and the tolerance ``RVO_EPSILON = 1e-5``
+   for parallel lines are RVO2's.
+
+The caller then integrates ``p += v_new * dt`` for all agents together, like RVO2's ``Agent::update``.
+
+**Conformance.** Against trajectories recorded from RVO2 (see ``tests/test_orca.py``), one step from the same
+state agrees to within a few 1e-6 m with the stock float32 library and to ~1e-8 m with a float64 build of it.
+
+**A robot that does not run ORCA.** To let ORCA pedestrians avoid a robot driven by another policy, pass the
+robot as one more ordinary agent (its position, its *current* velocity, its radius) and ignore the velocity
+returned for it. The pedestrians see the robot with its current velocity and take half the responsibility for
+avoiding it, as if it were a reciprocating agent; this is how CrowdNav's ORCA humans treat the robot.
+The robot's preferred velocity and max speed then only shape its own (discarded) answer.
+
+**Numerics.** Everything is float64 with IEEE semantics (numba ``fastmath=False``), in RVO2's order of
+operations, so results are reproducible bit for bit on one machine and a batch of environments gives exactly
+the answers of separate calls. One deliberate difference from RVO2: when two overlapping agents have a relative
+velocity of exactly ``(p_j - p_i) / dt`` (e.g. two agents at the same point with the same velocity), RVO2
+divides by zero and returns NaN; crowdzoo pushes them apart along x (the lower index to -x) instead. And vectors
+shorter than 1e-150 are rescaled before normalising, where RVO2 would lose precision to underflow.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+import numpy as np
+from numba import njit
+
+__all__ = ["RVO_EPSILON", "orca_neighbors", "orca_step", "pref_velocity_towards"]
+
+RVO_EPSILON = 1e-5
+"""RVO2's tolerance (``RVO_EPSILON``) below which two constraint lines count as parallel in the LPs."""
+
+_AGENTS_PER_CELL = 2.0  # target occupancy of a neighbour-grid cell; affects speed only, never the result
+_BRUTE_FORCE_MAX = 32  # crowds up to this size skip the grid (one cell); affects speed only
+_NO_ROW = np.empty((1, 0), dtype=np.float64)  # "no per-agent array": the scalar passed beside it applies
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Linear programs (RVO2 Agent.cpp: linearProgram1/2/3). A line is a row (point_x, point_y, dir_x, dir_y);
+# the permitted half-plane lies to the left of the direction.
+# ----------------------------------------------------------------------------------------------------------
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _lp1(lines, line_no, radius, opt_x, opt_y, direction_opt, res_x, res_y):
+    """One-dimensional LP on line ``line_no`` inside the disc ``radius`` subject to lines ``0..line_no-1``.
+
+    Returns (ok, x, y); on failure the result (res_x, res_y) is passed back unchanged.
+    """
+    px = lines[line_no, 0]
+    py = lines[line_no, 1]
+    dx = lines[line_no, 2]
+    dy = lines[line_no, 3]
+    dot = px * dx + py * dy
+    discriminant = dot * dot + radius * radius - (px * px + py * py)
+    if discriminant < 0.0:
+        # The max-speed disc fully invalidates this line.
+        return False, res_x, res_y
+    sqrt_disc = math.sqrt(discriminant)
+    t_left = -dot - sqrt_disc
+    t_right = -dot + sqrt_disc
+    for i in range(line_no):
+        ix = lines[i, 2]
+        iy = lines[i, 3]
+        denominator = dx * iy - dy * ix
+        numerator = ix * (py - lines[i, 1]) - iy * (px - lines[i, 0])
+        if math.fabs(denominator) <= RVO_EPSILON:
+            # Lines line_no and i are (almost) parallel.
+            if numerator < 0.0:
+                return False, res_x, res_y
+            continue
+        t = numerator / denominator
+        if denominator >= 0.0:
+            # Line i bounds line line_no on the right.
+            if t < t_right:
+                t_right = t
+        else:
+            # Line i bounds line line_no on the left.
+            if t_left < t:
+                t_left = t
+        if t_left > t_right:
+            return False, res_x, res_y
+    if direction_opt:
+        if opt_x * dx + opt_y * dy > 0.0:
+            return True, px + t_right * dx, py + t_right * dy
+        return True, px + t_left * dx, py + t_left * dy
+    t = dx * (opt_x - px) + dy * (opt_y - py)
+    if t < t_left:
+        return True, px + t_left * dx, py + t_left * dy
+    if t > t_right:
+        return True, px + t_right * dx, py + t_right * dy
+    return True, px + t * dx, py + t * dy
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _lp2(lines, n_lines, radius, opt_x, opt_y, direction_opt):
+    """Two-dimensional LP: the point of the disc ``radius`` closest to ``opt`` (or furthest along the unit
+    vector ``opt`` if ``direction_opt``) satisfying lines ``0..n_lines-1``, added incrementally.
+
+    Returns (fail, x, y): ``fail == n_lines`` on success, else the index of the line that made it infeasible,
+    with (x, y) the result before that line.
+    """
+    if direction_opt:
+        res_x = opt_x * radius
+        res_y = opt_y * radius
+    elif opt_x * opt_x + opt_y * opt_y > radius * radius:
+        inv = 1.0 / math.sqrt(opt_x * opt_x + opt_y * opt_y)
+        res_x = opt_x * inv * radius
+        res_y = opt_y * inv * radius
+    else:
+        res_x = opt_x
+        res_y = opt_y
+    for i in range(n_lines):
+        if lines[i, 2] * (lines[i, 1] - res_y) - lines[i, 3] * (lines[i, 0] - res_x) > 0.0:
+            # The result violates constraint i: re-optimise on line i.
+            ok, nx, ny = _lp1(lines, i, radius, opt_x, opt_y, direction_opt, res_x, res_y)
+            if not ok:
+                return i, res_x, res_y
+            res_x = nx
+            res_y = ny
+    return n_lines, res_x, res_y
+
+
+@njit(cache=True, fastmath=False)
+def _lp3(lines, n_lines, begin_line, radius, res_x, res_y, proj):
+    """Three-dimensional LP (agents only, no obstacle lines): minimise the largest violation of lines
+    ``begin_line..n_lines-1``, starting from the LP2 result. ``proj`` is scratch space, >= n_lines rows."""
+    distance = 0.0
+    for i in range(begin_line, n_lines):
+        pix = lines[i, 0]
+        piy = lines[i, 1]
+        dix = lines[i, 2]
+        diy = lines[i, 3]
+        if dix * (piy - res_y) - diy * (pix - res_x) > distance:
+            # The result does not satisfy line i (by more than the current worst violation).
+            n_proj = 0
+            for j in range(i):
+                pjx = lines[j, 0]
+                pjy = lines[j, 1]
+                djx = lines[j, 2]
+                djy = lines[j, 3]
+                determinant = dix * djy - diy * djx
+                if math.fabs(determinant) <= RVO_EPSILON:
+                    # Lines i and j are parallel.
+                    if dix * djx + diy * djy > 0.0:
+                        # Same direction.
+                        continue
+                    # Opposite directions.
+                    qx = 0.5 * (pix + pjx)
+                    qy = 0.5 * (piy + pjy)
+                else:
+                    s = (djx * (piy - pjy) - djy * (pix - pjx)) / determinant
+                    qx = pix + s * dix
+                    qy = piy + s * diy
+                ex = djx - dix
+                ey = djy - diy
+                inv = 1.0 / math.sqrt(ex * ex + ey * ey)
+                proj[n_proj, 0] = qx
+                proj[n_proj, 1] = qy
+                proj[n_proj, 2] = ex * inv
+                proj[n_proj, 3] = ey * inv
+                n_proj += 1
+            fail, nx, ny = _lp2(proj, n_proj, radius, -diy, dix, True)
+            if fail >= n_proj:
+                # (On failure, which only floating-point error can cause, the current result is kept.)
+                res_x = nx
+                res_y = ny
+            distance = dix * (piy - res_y) - diy * (pix - res_x)
+    return res_x, res_y
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Neighbour grid
+# ----------------------------------------------------------------------------------------------------------
+
+
+@njit(cache=True, fastmath=False)
+def _build_grid(pos, present, has_mask, cell_of, cell_start, cell_agents, cell_xy):
+    """Bins the present agents of one environment into a uniform grid.
+
+    Returns (n_present, min_x, min_y, h, nx, ny, margin). Fills ``cell_of`` (N,): each agent's cell (-1 if
+    absent); ``cell_start`` (nx*ny+1,): where each cell's agents begin in ``cell_agents`` (N,), which lists the
+    present agents sorted by cell (row-major), ascending index within a cell; ``cell_xy`` (N, 2): their
+    positions in that order. ``cell_start`` must have room for ``_max_cells(N) + 1`` entries.
+    """
+    n = pos.shape[0]
+    n_present = 0
+    min_x = math.inf
+    min_y = math.inf
+    max_x = -math.inf
+    max_y = -math.inf
+    for i in range(n):
+        if has_mask and not present[i]:
+            continue
+        n_present += 1
+        x = pos[i, 0]
+        y = pos[i, 1]
+        if x < min_x:
+            min_x = x
+        if x > max_x:
+            max_x = x
+        if y < min_y:
+            min_y = y
+        if y > max_y:
+            max_y = y
+    if n_present == 0:
+        return 0, 0.0, 0.0, math.inf, 1, 1, 0.0
+    width = max_x - min_x
+    height = max_y - min_y
+    # Cell side: about _AGENTS_PER_CELL agents per cell over the bounding box, and never so small that a
+    # thin (collinear) crowd gets more than ~n_present / _AGENTS_PER_CELL cells.
+    h = math.sqrt(width) * math.sqrt(height) * math.sqrt(_AGENTS_PER_CELL / n_present)
+    h_line = max(width, height) * (_AGENTS_PER_CELL / n_present)
+    if h_line > h:
+        h = h_line
+    nx = 1
+    ny = 1
+    if n_present > _BRUTE_FORCE_MAX and h > 0.0 and h < math.inf:
+        nx = int(width / h) + 1
+        ny = int(height / h) + 1
+        if nx * ny > cell_start.shape[0] - 1:  # only reachable through rounding; fall back to one cell
+            nx = 1
+            ny = 1
+    if nx * ny == 1:
+        h = math.inf  # a single cell: every agent is scanned (small crowds are fastest that way)
+    inv_h = 0.0 if h == math.inf else 1.0 / h
+    n_cells = nx * ny
+    for c in range(n_cells + 1):
+        cell_start[c] = 0
+    for i in range(n):
+        if has_mask and not present[i]:
+            cell_of[i] = -1
+            continue
+        ix = int((pos[i, 0] - min_x) * inv_h)
+        iy = int((pos[i, 1] - min_y) * inv_h)
+        ix = min(max(ix, 0), nx - 1)
+        iy = min(max(iy, 0), ny - 1)
+        c = iy * nx + ix
+        cell_of[i] = c
+        cell_start[c + 1] += 1
+    for c in range(n_cells):
+        cell_start[c + 1] += cell_start[c]
+    # Counting sort; cell_start[c] is used as the fill cursor and restored afterwards.
+    for i in range(n):
+        c = cell_of[i]
+        if c >= 0:
+            q = cell_start[c]
+            cell_agents[q] = i
+            cell_xy[q, 0] = pos[i, 0]
+            cell_xy[q, 1] = pos[i, 1]
+            cell_start[c] = q + 1
+    for c in range(n_cells - 1, 0, -1):
+        cell_start[c] = cell_start[c - 1]
+    cell_start[0] = 0
+    # Slack that widens every cell when bounding distances, far above any rounding of the binning.
+    margin = 1e-7 * (abs(min_x) + abs(min_y) + width + height + (0.0 if h == math.inf else h)) + 1e-300
+    return n_present, min_x, min_y, h, nx, ny, margin
+
+
+@njit(cache=True, fastmath=False)
+def _max_cells(n):
+    return 4 * n + 16
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _scan_range(cell_agents, cell_xy, q0, q1, i, px, py, range_sq, k_max, nb_idx, nb_dsq, n_found, bound):
+    """Offers agents ``cell_agents[q0:q1]`` (other than ``i``) to agent ``i``'s sorted neighbour list
+    ``nb_idx[i]``/``nb_dsq[i]``, keyed by (squared distance, index). Returns the new (n_found, bound)."""
+    for q in range(q0, q1):
+        j = cell_agents[q]
+        ex = px - cell_xy[q, 0]
+        ey = py - cell_xy[q, 1]
+        dsq = ex * ex + ey * ey
+        if not dsq < range_sq or j == i:
+            continue
+        if n_found < k_max:
+            slot = n_found
+            n_found += 1
+        else:
+            last = k_max - 1
+            if not (dsq < nb_dsq[i, last] or (dsq == nb_dsq[i, last] and j < nb_idx[i, last])):
+                continue
+            slot = last
+        while slot > 0 and (dsq < nb_dsq[i, slot - 1] or (dsq == nb_dsq[i, slot - 1] and j < nb_idx[i, slot - 1])):
+            nb_dsq[i, slot] = nb_dsq[i, slot - 1]
+            nb_idx[i, slot] = nb_idx[i, slot - 1]
+            slot -= 1
+        nb_dsq[i, slot] = dsq
+        nb_idx[i, slot] = j
+        if n_found == k_max:
+            bound = nb_dsq[i, k_max - 1]
+    return n_found, bound
+
+
+@njit(cache=True, fastmath=False)
+def _neighbor_lists(pos, present, has_mask, range_sq, k_max, cell_of, cell_start, cell_agents, cell_xy, nb_idx,
+                    nb_dsq, nb_count):
+    """Every present agent's neighbours in one environment: up to ``k_max`` other present agents with squared
+    distance < ``range_sq``, nearest first (ties: lower index first).
+
+    pos (N, 2); present (N,) (read only if has_mask); fills nb_idx/nb_dsq (N, >= k_max) and nb_count (N,).
+    The agents are binned into a uniform grid (``_build_grid``) and, for each agent, cells are visited in square
+    rings around its cell; a ring's top and bottom rows are scanned as one contiguous run of cells trimmed to
+    the current bound, its side cells one by one, and a cell is skipped when its (slightly widened) rectangle is
+    farther than the current bound. The search ends when a whole ring is. The result does not depend on the
+    grid: it equals a brute-force search.
+    """
+    n = pos.shape[0]
+    _, min_x, min_y, h, nx, ny, margin = _build_grid(pos, present, has_mask, cell_of, cell_start, cell_agents,
+                                                     cell_xy)
+    inv_h = 0.0 if nx * ny == 1 else 1.0 / h
+    for i in range(n):
+        nb_count[i] = 0
+        if k_max <= 0 or (has_mask and not present[i]):
+            continue
+        nb_count[i] = _query(pos, i, cell_of, cell_start, cell_agents, cell_xy, min_x, min_y, h, inv_h, nx, ny,
+                             margin, range_sq, k_max, nb_idx, nb_dsq)
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _query(pos, i, cell_of, cell_start, cell_agents, cell_xy, min_x, min_y, h, inv_h, nx, ny, margin, range_sq,
+           k_max, nb_idx, nb_dsq):
+    """Agent ``i``'s neighbour search (see ``_neighbor_lists``); returns the count."""
+    px = pos[i, 0]
+    py = pos[i, 1]
+    c0 = cell_of[i]
+    n_found, bound = _scan_range(cell_agents, cell_xy, cell_start[c0], cell_start[c0 + 1], i, px, py, range_sq,
+                                 k_max, nb_idx, nb_dsq, 0, range_sq)
+    if nx * ny == 1:
+        return n_found
+    cx = c0 % nx
+    cy = c0 // nx
+    r = 1
+    while True:
+        x_l = cx - r
+        x_r = cx + r
+        if x_l < 0 and cy - r < 0 and x_r >= nx and cy + r >= ny:
+            break
+        lb = (r - 1) * h - margin
+        if lb > 0.0 and lb * lb > bound:
+            break
+        # x-distance from the agent to the ring's left and right columns.
+        ddx_l = px - (min_x + (x_l + 1) * h + margin)
+        ddx_l = ddx_l if ddx_l > 0.0 else 0.0
+        ddx_r = (min_x + x_r * h - margin) - px
+        ddx_r = ddx_r if ddx_r > 0.0 else 0.0
+        for iy in range(max(cy - r, 0), min(cy + r, ny - 1) + 1):
+            ddy = 0.0
+            ry0 = min_y + iy * h - margin
+            if ry0 > py:
+                ddy = ry0 - py
+            else:
+                ry1 = min_y + (iy + 1) * h + margin
+                if py > ry1:
+                    ddy = py - ry1
+            ddy2 = ddy * ddy
+            if ddy2 > bound:
+                continue
+            row = iy * nx
+            if iy == cy - r or iy == cy + r:
+                # Top or bottom row of the ring: one contiguous run of cells, trimmed to the bound.
+                span = math.sqrt(bound - ddy2) + 2.0 * margin
+                fa = math.floor((px - span - min_x) * inv_h)
+                fb = math.floor((px + span - min_x) * inv_h)
+                a = max(x_l, 0) if fa < x_l else int(fa)
+                b = min(x_r, nx - 1) if fb > x_r else int(fb)
+                a = max(a, 0)
+                b = min(b, nx - 1)
+                if a <= b:
+                    n_found, bound = _scan_range(cell_agents, cell_xy, cell_start[row + a],
+                                                 cell_start[row + b + 1], i, px, py, range_sq, k_max, nb_idx,
+                                                 nb_dsq, n_found, bound)
+            else:
+                if x_l >= 0 and ddx_l * ddx_l + ddy2 <= bound:
+                    c = row + x_l
+                    n_found, bound = _scan_range(cell_agents, cell_xy, cell_start[c], cell_start[c + 1], i, px,
+                                                 py, range_sq, k_max, nb_idx, nb_dsq, n_found, bound)
+                if x_r < nx and ddx_r * ddx_r + ddy2 <= bound:
+                    c = row + x_r
+                    n_found, bound = _scan_range(cell_agents, cell_xy, cell_start[c], cell_start[c + 1], i, px,
+                                                 py, range_sq, k_max, nb_idx, nb_dsq, n_found, bound)
+        r += 1
+    return n_found
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Kernels
+# ----------------------------------------------------------------------------------------------------------
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _unit(x, y, length_sq):
+    """(x, y) / |(x, y)| and |(x, y)|, given length_sq = x*x + y*y, in RVO2's arithmetic. Vectors so short that
+    their squared length loses precision to underflow (|v| < 1e-150, where RVO2's normalisation is off by up to
+    1e-6) are rescaled first; the zero vector gives (0, 0, 0)."""
+    if length_sq >= 1e-300:
+        length = math.sqrt(length_sq)
+        inv = 1.0 / length
+        return x * inv, y * inv, length
+    m = max(abs(x), abs(y))
+    if m == 0.0:
+        return 0.0, 0.0, 0.0
+    xs = x / m
+    ys = y / m
+    ls = math.sqrt(xs * xs + ys * ys)
+    return xs / ls, ys / ls, m * ls
+
+
+@njit(cache=True, fastmath=False)
+def _orca_env(pos, vel, pref, radius, radius_val, max_speed, speed_val, present, has_mask, dt, range_sq, k_max,
+              time_horizon, out, cell_of, cell_start, cell_agents, cell_xy, nb_idx, nb_dsq, nb_count, lines, proj):
+    """One environment: pos/vel/pref/out (N, 2); radius and max_speed (N,), or empty to use the scalars
+    radius_val and speed_val; present (N,) (read only if has_mask)."""
+    n = pos.shape[0]
+    _neighbor_lists(pos, present, has_mask, range_sq, k_max, cell_of, cell_start, cell_agents, cell_xy, nb_idx,
+                    nb_dsq, nb_count)
+    per_agent_radius = radius.shape[0] != 0
+    per_agent_speed = max_speed.shape[0] != 0
+    inv_time_horizon = 1.0 / time_horizon
+    inv_time_step = 1.0 / dt
+    for i in range(n):
+        if has_mask and not present[i]:
+            out[i, 0] = 0.0
+            out[i, 1] = 0.0
+            continue
+        n_nb = nb_count[i]
+        r_i = radius[i] if per_agent_radius else radius_val
+        vx = vel[i, 0]
+        vy = vel[i, 1]
+        for k in range(n_nb):
+            j = nb_idx[i, k]
+            r_j = radius[j] if per_agent_radius else radius_val
+            rpx = pos[j, 0] - pos[i, 0]
+            rpy = pos[j, 1] - pos[i, 1]
+            rvx = vx - vel[j, 0]
+            rvy = vy - vel[j, 1]
+            dist_sq = rpx * rpx + rpy * rpy
+            combined_radius = r_i + r_j
+            combined_radius_sq = combined_radius * combined_radius
+            if dist_sq > combined_radius_sq:
+                # No collision. w: from the cut-off centre to the relative velocity.
+                wx = rvx - inv_time_horizon * rpx
+                wy = rvy - inv_time_horizon * rpy
+                w_length_sq = wx * wx + wy * wy
+                dot1 = wx * rpx + wy * rpy
+                if dot1 < 0.0 and dot1 * dot1 > combined_radius_sq * w_length_sq:
+                    # Project on the cut-off circle.
+                    uwx, uwy, w_length = _unit(wx, wy, w_length_sq)
+                    dirx = uwy
+                    diry = -uwx
+                    s = combined_radius * inv_time_horizon - w_length
+                    ux = s * uwx
+                    uy = s * uwy
+                else:
+                    # Project on the legs.
+                    leg = math.sqrt(dist_sq - combined_radius_sq)
+                    inv = 1.0 / dist_sq
+                    if rpx * wy - rpy * wx > 0.0:
+                        # Left leg.
+                        dirx = (rpx * leg - rpy * combined_radius) * inv
+                        diry = (rpx * combined_radius + rpy * leg) * inv
+                    else:
+                        # Right leg.
+                        dirx = -((rpx * leg + rpy * combined_radius) * inv)
+                        diry = -((-rpx * combined_radius + rpy * leg) * inv)
+                    dot2 = rvx * dirx + rvy * diry
+                    ux = dot2 * dirx - rvx
+                    uy = dot2 * diry - rvy
+            else:
+                # Collision: project on the cut-off circle of time dt.
+                wx = rvx - inv_time_step * rpx
+                wy = rvy - inv_time_step * rpy
+                uwx, uwy, w_length = _unit(wx, wy, wx * wx + wy * wy)
+                if w_length == 0.0:
+                    # RVO2 divides by zero here; push the pair apart along x instead (antisymmetric in i, j).
+                    uwx = -1.0 if i < j else 1.0
+                    uwy = 0.0
+                dirx = uwy
+                diry = -uwx
+                s = combined_radius * inv_time_step - w_length
+                ux = s * uwx
+                uy = s * uwy
+            lines[k, 0] = vx + 0.5 * ux
+            lines[k, 1] = vy + 0.5 * uy
+            lines[k, 2] = dirx
+            lines[k, 3] = diry
+        speed = max_speed[i] if per_agent_speed else speed_val
+        fail, res_x, res_y = _lp2(lines, n_nb, speed, pref[i, 0], pref[i, 1], False)
+        if fail < n_nb:
+            res_x, res_y = _lp3(lines, n_nb, fail, speed, res_x, res_y, proj)
+        out[i, 0] = res_x
+        out[i, 1] = res_y
+
+
+
+
+@njit(cache=True, fastmath=False)
+def _first_bad(pos, vel, pref, radius, max_speed, mask, has_mask):
+    """The validation pass that runs before anything is computed. Returns 0 if all is well, else a code naming
+    the first bad argument (see ``_BAD_ARRAY``): non-finite positions, velocities or pref_velocities, or a
+    non-finite or negative radius or max_speed, on present agents. Empty radius/max_speed rows are skipped."""
+    n_env = pos.shape[0]
+    n = pos.shape[1]
+    for b in range(n_env):
+        mb = b if mask.shape[0] != 1 else 0
+        rb = b if radius.shape[0] != 1 else 0
+        sb = b if max_speed.shape[0] != 1 else 0
+        check_radius = radius.shape[1] != 0
+        check_speed = max_speed.shape[1] != 0
+        for i in range(n):
+            if has_mask and not mask[mb, i]:
+                continue
+            if not (math.isfinite(pos[b, i, 0]) and math.isfinite(pos[b, i, 1])):
+                return 1
+            if not (math.isfinite(vel[b, i, 0]) and math.isfinite(vel[b, i, 1])):
+                return 2
+            if not (math.isfinite(pref[b, i, 0]) and math.isfinite(pref[b, i, 1])):
+                return 3
+            if check_radius:
+                r = radius[rb, i]
+                if not (math.isfinite(r) and r >= 0.0):
+                    return 4
+            if check_speed:
+                s = max_speed[sb, i]
+                if not (math.isfinite(s) and s >= 0.0):
+                    return 5
+    return 0
+
+
+@njit(cache=True, fastmath=False)
+def _orca_batch(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask, has_mask, dt, neighbor_dist,
+                max_neighbors, time_horizon, out):
+    """All environments, each on its own: pos/vel/pref/out (B, N, 2); radius, max_speed (1 or B, N), or (1, 0)
+    to use the scalars radius_val, speed_val; mask (1 or B, N) (read only if has_mask).
+
+    Validates every input first and returns its error code without computing anything if one is bad;
+    returns 0 after filling ``out``.
+    """
+    code = _first_bad(pos, vel, pref, radius, max_speed, mask, has_mask)
+    if code != 0:
+        return code
+    n_env = pos.shape[0]
+    n = pos.shape[1]
+    k_max = min(max_neighbors, max(n - 1, 0))
+    range_sq = neighbor_dist * neighbor_dist
+    cell_of = np.empty(n, np.int64)
+    cell_start = np.empty(_max_cells(n) + 1, np.int64)
+    cell_agents = np.empty(n, np.int64)
+    cell_xy = np.empty((n, 2), np.float64)
+    nb_idx = np.empty((n, max(k_max, 1)), np.int64)
+    nb_dsq = np.empty((n, max(k_max, 1)), np.float64)
+    nb_count = np.empty(n, np.int64)
+    lines = np.empty((max(k_max, 1), 4), np.float64)
+    proj = np.empty((max(k_max, 1), 4), np.float64)
+    for b in range(n_env):
+        rb = b if radius.shape[0] != 1 else 0
+        sb = b if max_speed.shape[0] != 1 else 0
+        mb = b if mask.shape[0] != 1 else 0
+        _orca_env(pos[b], vel[b], pref[b], radius[rb], radius_val, max_speed[sb], speed_val, mask[mb], has_mask,
+                  dt, range_sq, k_max, time_horizon, out[b], cell_of, cell_start, cell_agents, cell_xy, nb_idx,
+                  nb_dsq, nb_count, lines, proj)
+    return 0
+
+
+@njit(cache=True, fastmath=False)
+def _orca_kernel(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask, has_mask, dt, neighbor_dist,
+                 max_neighbors, time_horizon, out):
+    """Entry point: pos/vel/pref/out C-contiguous (N, 2) or (B, N, 2) (a single env skips the Python-side
+    reshape, which costs as much as a small crowd's step); see ``_orca_batch`` for the rest."""
+    n = pos.shape[pos.ndim - 2]
+    s3 = (pos.shape[0] if pos.ndim == 3 else 1, n, 2)
+    return _orca_batch(pos.reshape(s3), vel.reshape(s3), pref.reshape(s3), radius, radius_val, max_speed,
+                       speed_val, mask, has_mask, dt, neighbor_dist, max_neighbors, time_horizon, out.reshape(s3))
+
+
+@njit(cache=True, fastmath=False)
+def _neighbors_kernel(pos, mask, has_mask, neighbor_dist, out_idx):
+    """Neighbour lists of all environments: pos (B, N, 2), mask (1 or B, N); fills out_idx (B, N, K), -1 padded.
+    Returns 1 without computing anything if a present agent's position is not finite, else 0."""
+    code = _first_bad(pos, pos, pos, _NO_ROW, _NO_ROW, mask, has_mask)
+    if code != 0:
+        return code
+    n_env = pos.shape[0]
+    n = pos.shape[1]
+    k_max = out_idx.shape[2]
+    range_sq = neighbor_dist * neighbor_dist
+    cell_of = np.empty(n, np.int64)
+    cell_start = np.empty(_max_cells(n) + 1, np.int64)
+    cell_agents = np.empty(n, np.int64)
+    cell_xy = np.empty((n, 2), np.float64)
+    nb_idx = np.empty((n, max(k_max, 1)), np.int64)
+    nb_dsq = np.empty((n, max(k_max, 1)), np.float64)
+    nb_count = np.empty(n, np.int64)
+    for b in range(n_env):
+        present = mask[b if mask.shape[0] != 1 else 0]
+        _neighbor_lists(pos[b], present, has_mask, range_sq, k_max, cell_of, cell_start, cell_agents, cell_xy,
+                        nb_idx, nb_dsq, nb_count)
+        for i in range(n):
+            for k in range(k_max):
+                out_idx[b, i, k] = nb_idx[i, k] if k < nb_count[i] else -1
+    return 0
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Public API. The wrappers only check shapes and scalars and reshape (no copies for float64 C-contiguous input):
+# per-call Python overhead is what limits small crowds.
+# ----------------------------------------------------------------------------------------------------------
+
+_NO_MASK = np.ones((1, 1), dtype=np.bool_)
+_F64 = np.dtype(np.float64)
+_INF = math.inf
+_MAX_COUNT = 2**62  # max_neighbors beyond N - 1 changes nothing; this keeps it an int64
+_BAD_ARRAY = {
+    1: "positions must be finite (on present agents)",
+    2: "velocities must be finite (on present agents)",
+    3: "pref_velocities must be finite (on present agents)",
+    4: "radius must be finite and >= 0",
+    5: "max_speed must be finite and >= 0",
+}
+
+
+def _as_float_array(x, name):
+    try:
+        return np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a numeric array, got {type(x).__name__}") from exc
+
+
+def _agent_param(x, name, shape):
+    """A scalar or (N,) / (..., N) per-agent parameter as (rows, scalar): rows is ``_NO_ROW`` for a scalar,
+    else a C-contiguous (1 or B, N) float64 array."""
+    if isinstance(x, bool):
+        raise ValueError(f"{name} must be a number or a float array, got {x!r}")
+    if isinstance(x, (float, int)):
+        v = float(x)
+        if not (math.isfinite(v) and v >= 0.0):
+            raise ValueError(f"{name} must be finite and >= 0, got {x!r}")
+        return _NO_ROW, v
+    arr = _as_float_array(x, name)
+    if arr.ndim == 0:
+        return _agent_param(float(arr), name, shape)
+    n = shape[-2]
+    if arr.shape == (n,):
+        return np.ascontiguousarray(arr).reshape(1, n), 0.0
+    if arr.shape == shape[:-1]:
+        return np.ascontiguousarray(arr).reshape(math.prod(shape[:-2]), n), 0.0
+    raise ValueError(f"{name} must be a scalar or have shape (N,) or {shape[:-1]} (positions' leading shape), "
+                     f"got {arr.shape}")
+
+
+def _nonneg_float(x, name, strict):
+    try:
+        v = float(x)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a real number, got {x!r}") from exc
+    if not (math.isfinite(v) and (v > 0.0 if strict else v >= 0.0)):
+        raise ValueError(f"{name} must be finite and {'> 0' if strict else '>= 0'}, got {x!r}")
+    return v
+
+
+def _count(x, name):
+    if type(x) is not int and (isinstance(x, bool) or not isinstance(x, numbers.Integral)):
+        raise ValueError(f"{name} must be an integer, got {x!r}")
+    v = int(x)
+    if v < 0:
+        raise ValueError(f"{name} must be >= 0, got {v}")
+    return min(v, _MAX_COUNT)
+
+
+def _mask_array(mask, shape):
+    if mask is None:
+        return _NO_MASK, False
+    arr = np.asarray(mask)
+    if arr.dtype != np.bool_:
+        raise ValueError(f"mask must be a bool array, got dtype {arr.dtype}")
+    if arr.shape != shape[:-1]:
+        raise ValueError(f"mask must have shape {shape[:-1]} (positions' leading shape), got {arr.shape}")
+    return np.ascontiguousarray(arr).reshape(math.prod(shape[:-2]), shape[-2]), True
+
+
+def orca_step(positions, velocities, pref_velocities, radius, max_speed, *, dt, neighbor_dist, max_neighbors,
+              time_horizon, mask=None):
+    """One ORCA step (RVO2 ``doStep`` without the position update) for a batch of crowds.
+
+    Args:
+        positions: Agent positions. Shape: (..., N, 2), m. Leading dims are independent environments.
+        velocities: Current agent velocities, from which the ORCA half-planes are built. Shape: (..., N, 2), m/s.
+        pref_velocities: Preferred velocities (see :func:`pref_velocity_towards`). Shape: (..., N, 2), m/s.
+        radius: Agent radii, >= 0. Scalar, shape (N,) or (..., N), m.
+        max_speed: Agent speed limits, >= 0. Scalar, shape (N,) or (..., N), m/s.
+        dt: Time step (s), > 0; used for the overlap case (RVO2's ``timeStep``).
+        neighbor_dist: Only agents strictly closer than this (m, >= 0) are neighbours.
+        max_neighbors: At most this many neighbours (nearest first), >= 0.
+        time_horizon: ORCA time horizon tau (s), > 0.
+        mask: Which agents are present. Shape: (..., N), bool; ``None`` means all. Absent agents are nobody's
+            neighbour, their other inputs are ignored (they may be NaN) and their new velocity is 0.
+
+    Returns:
+        New velocities. Shape: (..., N, 2), m/s, float64. Integrate with ``positions + v * dt``.
+
+    Raises:
+        ValueError: naming the argument, for wrong shapes, non-finite values, or negative (or zero, for ``dt``
+            and ``time_horizon``) parameters. Nothing is computed for bad input.
+    """
+    # Fast paths first (float64 arrays, Python floats and ints); the helpers handle, and reject, everything else.
+    pos = positions if type(positions) is np.ndarray and positions.dtype is _F64 else _as_float_array(
+        positions, "positions")
+    vel = velocities if type(velocities) is np.ndarray and velocities.dtype is _F64 else _as_float_array(
+        velocities, "velocities")
+    pref = pref_velocities if type(pref_velocities) is np.ndarray and pref_velocities.dtype is _F64 else (
+        _as_float_array(pref_velocities, "pref_velocities"))
+    shape = pos.shape
+    if len(shape) < 2 or shape[-1] != 2:
+        raise ValueError(f"positions must have shape (..., N, 2), got {shape}")
+    if vel.shape != shape:
+        raise ValueError(f"velocities must have the shape of positions {shape}, got {vel.shape}")
+    if pref.shape != shape:
+        raise ValueError(f"pref_velocities must have the shape of positions {shape}, got {pref.shape}")
+    if type(radius) is float and 0.0 <= radius < _INF:
+        rad, rad_val = _NO_ROW, radius
+    else:
+        rad, rad_val = _agent_param(radius, "radius", shape)
+    if type(max_speed) is float and 0.0 <= max_speed < _INF:
+        spd, spd_val = _NO_ROW, max_speed
+    else:
+        spd, spd_val = _agent_param(max_speed, "max_speed", shape)
+    if not (type(dt) is float and 0.0 < dt < _INF):
+        dt = _nonneg_float(dt, "dt", True)
+    if not (type(neighbor_dist) is float and 0.0 <= neighbor_dist < _INF):
+        neighbor_dist = _nonneg_float(neighbor_dist, "neighbor_dist", False)
+    if not (type(max_neighbors) is int and 0 <= max_neighbors <= _MAX_COUNT):
+        max_neighbors = _count(max_neighbors, "max_neighbors")
+    if not (type(time_horizon) is float and 0.0 < time_horizon < _INF):
+        time_horizon = _nonneg_float(time_horizon, "time_horizon", True)
+    if mask is None:
+        msk, has_mask = _NO_MASK, False
+    else:
+        msk, has_mask = _mask_array(mask, shape)
+    out = np.empty(shape)
+    if len(shape) <= 3 and pos.flags.c_contiguous and vel.flags.c_contiguous and pref.flags.c_contiguous:
+        code = _orca_kernel(pos, vel, pref, rad, rad_val, spd, spd_val, msk, has_mask, dt, neighbor_dist,
+                            max_neighbors, time_horizon, out)
+    else:
+        kshape = (math.prod(shape[:-2]), shape[-2], 2)
+        code = _orca_kernel(np.ascontiguousarray(pos).reshape(kshape), np.ascontiguousarray(vel).reshape(kshape),
+                            np.ascontiguousarray(pref).reshape(kshape), rad, rad_val, spd, spd_val, msk, has_mask,
+                            dt, neighbor_dist, max_neighbors, time_horizon, out.reshape(kshape))
+    if code:
+        raise ValueError(_BAD_ARRAY[code])
+    return out
+
+
+def orca_neighbors(positions, *, neighbor_dist, max_neighbors, mask=None):
+    """The neighbour lists :func:`orca_step` uses (RVO2's ``getAgentAgentNeighbor`` order).
+
+    Args:
+        positions: Agent positions. Shape: (..., N, 2), m.
+        neighbor_dist: Only agents strictly closer than this (m, >= 0) are neighbours.
+        max_neighbors: At most this many neighbours per agent, >= 0.
+        mask: Which agents are present. Shape: (..., N), bool; ``None`` means all.
+
+    Returns:
+        Neighbour indices, nearest first (ties at exactly equal distance: lower index first), padded with -1.
+        Shape: (..., N, min(max_neighbors, N - 1)), int64. Absent agents have no neighbours.
+    """
+    pos = _as_float_array(positions, "positions")
+    shape = pos.shape
+    if len(shape) < 2 or shape[-1] != 2:
+        raise ValueError(f"positions must have shape (..., N, 2), got {shape}")
+    nd = _nonneg_float(neighbor_dist, "neighbor_dist", False)
+    k = _count(max_neighbors, "max_neighbors")
+    msk, has_mask = _mask_array(mask, shape)
+    n = shape[-2]
+    shape3 = (math.prod(shape[:-2]), n, 2)
+    k_out = min(k, max(n - 1, 0))
+    out = np.empty(shape3[:2] + (k_out,), dtype=np.int64)
+    if _neighbors_kernel(np.ascontiguousarray(pos).reshape(shape3), msk, has_mask, nd, out):
+        raise ValueError(_BAD_ARRAY[1])
+    return out.reshape(shape[:-1] + (k_out,))
+
+
+def pref_velocity_towards(positions, goals, max_speed, dt):
+    """Preferred velocity straight to the goal, arriving within one step when close (RVO2 examples' rule):
+    ``v_pref = d / |d| * min(max_speed, |d| / dt)`` with ``d = goal - position``, and 0 at the goal.
+
+    Args:
+        positions: Agent positions. Shape: (..., N, 2), m.
+        goals: Agent goals. Shape: (..., N, 2) (or broadcastable to positions), m.
+        max_speed: Speed limits, >= 0. Scalar or shape broadcastable to (..., N), m/s.
+        dt: Time step (s), > 0.
+
+    Returns:
+        Preferred velocities. Shape: (..., N, 2), m/s, float64.
+    """
+    pos = _as_float_array(positions, "positions")
+    if pos.ndim < 2 or pos.shape[-1] != 2:
+        raise ValueError(f"positions must have shape (..., N, 2), got {pos.shape}")
+    goal = _as_float_array(goals, "goals")
+    try:
+        d = goal - pos
+    except ValueError as exc:
+        raise ValueError(f"goals must broadcast to positions {pos.shape}, got {goal.shape}") from exc
+    if d.shape != pos.shape:
+        raise ValueError(f"goals must broadcast to positions {pos.shape}, got {goal.shape}")
+    spd = _as_float_array(max_speed, "max_speed")
+    try:
+        spd = np.broadcast_to(spd, pos.shape[:-1])
+    except ValueError as exc:
+        raise ValueError(f"max_speed must broadcast to {pos.shape[:-1]}, got {spd.shape}") from exc
+    if not np.isfinite(spd).all() or (spd < 0).any():
+        raise ValueError("max_speed must be finite and >= 0")
+    dt_ = _nonneg_float(dt, "dt", True)
+    if not np.isfinite(d).all():
+        raise ValueError("positions and goals must be finite")
+    dist = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])
+    speed = np.minimum(spd, dist / dt_)
+    safe = np.where(dist > 0.0, dist, 1.0)
+    v = d / safe[..., None] * speed[..., None]
+    v[dist == 0.0] = 0.0
+    return v

@@ -1,0 +1,31 @@
+"""The `mpc` baseline: HiCrowd's low-level sampling MPC with the goal as its follow point."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crowdzoo.config import DEFAULT, Config
+from crowdzoo.control.mpc import SamplingMPC
+from crowdzoo.core.observation import split_observation
+from crowdzoo.policies.base import register
+
+
+@register("mpc")
+class MPCPolicy:
+    """MPC straight to the goal (HiCrowd's "MPC" baseline): J_follow pulls to the goal, J_safe keeps away from
+    the observed pedestrians' constant-velocity predictions. It warm-starts from the robot's current control."""
+
+    name = "mpc"
+
+    def __init__(self, config: Config = DEFAULT, **mpc_options):
+        self.config = config
+        self.mpc = SamplingMPC(config.mpc, config.robot, config.world.dt, **mpc_options)
+
+    def reset(self, env_ids=None) -> None:
+        pass
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        parts = split_observation(np.asarray(obs, np.float64))
+        return self.mpc.solve(
+            parts.goal, parts.humans[..., 0:2], parts.humans[..., 2:4], parts.mask > 0.5, prev_control=parts.robot[:, 0:2]
+        )
