@@ -192,3 +192,67 @@ def test_vector_env_matches_parallel_env():
         assert np.array_equal(vo[0], po["robot_0"])
         vo, *_ = venv.step(np.array([[0.6, 0.2]]))
         po, *_ = penv.step({"robot_0": [0.6, 0.2]})
+
+
+# ---------------------------------------------------------------- ETH-UCY in every API
+@pytest.mark.parametrize("human_policy", SETTINGS)
+def test_eth_ucy_parallel_api_and_determinism(eth_ucy_dir, human_policy):
+    mk = lambda: crowdzoo.parallel_env(dataset="eth_ucy", human_policy=human_policy, split="test",  # noqa: E731
+                                       data_dir=str(eth_ucy_dir))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        parallel_api_test(mk(), num_cycles=150)
+    a = rollout(mk(), seed=11, steps=320)
+    b = rollout(mk(), seed=11, steps=320)
+    assert_same(a, b)
+
+
+def test_eth_ucy_aec_api(eth_ucy_dir):
+    api_test(crowdzoo.env(dataset="eth_ucy", human_policy="replay", split="test", data_dir=str(eth_ucy_dir)),
+             num_cycles=30)
+
+
+@pytest.mark.parametrize("human_policy", SETTINGS)
+def test_eth_ucy_vector_env(eth_ucy_dir, human_policy):
+    env = crowdzoo.vector_env(num_envs=4, dataset="eth_ucy", human_policy=human_policy, split="train",
+                              data_dir=str(eth_ucy_dir))
+    obs, _ = env.reset(seed=0)
+    for _ in range(60):
+        obs, r, term, trunc, info = env.step(np.tile([[0.8, 0.0]], (4, 1)))
+    assert obs.shape == (4, env.single_observation_space.shape[0]) and np.isfinite(obs).all()
+
+
+def test_eth_ucy_replay_follows_the_recording(eth_ucy_dir):
+    env = crowdzoo.parallel_env(dataset="eth_ucy", human_policy="replay", split="test", data_dir=str(eth_ucy_dir))
+    env.reset(options={"episode": 150})
+    ep = env.episode
+    for _ in range(30):
+        if not env.agents:
+            break
+        env.step({"robot_0": [0.0, 0.0]})
+        t = env.world.t[0]
+        on = ep.human_active[t]
+        np.testing.assert_array_equal(env.world.human_active[0, : ep.num_humans], on)
+        np.testing.assert_array_equal(env.world.human_pos[0, : ep.num_humans][on], ep.human_positions[t][on])
+
+
+def test_eth_ucy_online_humans_react(eth_ucy_dir):
+    """Online pedestrians leave their recorded path to avoid a robot that stands in it."""
+    from crowdzoo.scenarios import get_episodes
+
+    eps = get_episodes("eth_ucy", "test", data_dir=str(eth_ucy_dir))
+    env = crowdzoo.parallel_env(dataset="eth_ucy", human_policy="orca", split="test", data_dir=str(eth_ucy_dir))
+    deviated = 0
+    for i in range(0, 500, 50):
+        env.reset(options={"episode": i})
+        ep = eps[i]
+        for _ in range(40):
+            if not env.agents:
+                break
+            env.step({"robot_0": [0.0, 0.0]})
+        t = env.world.t[0]
+        both = env.world.human_active[0, : ep.num_humans] & ep.human_active[t]
+        if both.any():
+            d = np.linalg.norm(env.world.human_pos[0, : ep.num_humans][both] - ep.human_positions[t][both], axis=1)
+            deviated += d.max() > 0.05
+    assert deviated > 0

@@ -231,7 +231,7 @@ def _random_state(rng, n, side):
 
 def test_batch_equals_separate_calls_bit_for_bit():
     rng = np.random.default_rng(3)
-    n, b = 45, 6  # above the brute-force size, so each env builds its own grid
+    n, b = 90, 6  # above the brute-force size, so each env builds its own grid
     states = [_random_state(rng, n, side) for side in rng.uniform(3, 12, b)]
     pos, vel, pref = (np.stack(x) for x in zip(*states))
     radius = rng.uniform(0.1, 0.4, (b, n))

@@ -31,8 +31,9 @@ The algorithm (one call of :func:`orca_step` is one RVO2 ``doStep`` without the 
 
 The caller then integrates ``p += v_new * dt`` for all agents together, like RVO2's ``Agent::update``.
 
-**Conformance.** Against trajectories recorded from RVO2 (see ``tests/test_orca.py``), one step from the same
-state agrees to within a few 1e-6 m with the stock float32 library and to ~1e-8 m with a float64 build of it.
+**Conformance** (``tests/test_orca.py``, against trajectories recorded from RVO2): one step from a recorded
+state lands within 3e-6 m of the stock float32 library's next state, and within 2e-18 m (mostly bit for bit) of
+a float64 build of RVO2's; whole 60-120 step runs follow the float64 build to 5e-9 m.
 
 **A robot that does not run ORCA.** To let ORCA pedestrians avoid a robot driven by another policy, pass the
 robot as one more ordinary agent (its position, its *current* velocity, its radius) and ignore the velocity
@@ -62,7 +63,7 @@ RVO_EPSILON = 1e-5
 """RVO2's tolerance (``RVO_EPSILON``) below which two constraint lines count as parallel in the LPs."""
 
 _AGENTS_PER_CELL = 2.0  # target occupancy of a neighbour-grid cell; affects speed only, never the result
-_BRUTE_FORCE_MAX = 32  # crowds up to this size skip the grid (one cell); affects speed only
+_BRUTE_FORCE_MAX = 64  # crowds up to this size skip the grid (one cell); affects speed only
 _NO_ROW = np.empty((1, 0), dtype=np.float64)  # "no per-agent array": the scalar passed beside it applies
 
 

@@ -76,11 +76,27 @@ def _group_offsets(rng: np.random.Generator, n: int, spread: float, spacing: flo
 def generate_episode(
     split: str, index: int, flows: SyntheticFlows = SyntheticFlows(), config: Config = DEFAULT
 ) -> Episode:
-    """Episode `index` of `split` ("train" or "test"), generated from its own seed."""
+    """Episode `index` of `split` ("train" or "test"), generated from its own seed.
+
+    An impossible draw, where the robot would start within d_c of a pedestrian, is discarded and the episode is
+    drawn again from ``SeedSequence([base_seed, split_id, index, attempt])``, attempt = 1, 2, ... — so the
+    set stays reproducible and every episode is valid.
+    """
     if split not in SPLITS:
         raise ValueError(f"unknown split {split!r}; valid splits are {list(SPLITS)}")
     split_id, _ = SPLITS[split]
-    seed_seq = np.random.SeedSequence([flows.base_seed, split_id, int(index)])
+    for attempt in range(100):
+        key = [flows.base_seed, split_id, int(index)] + ([attempt] if attempt else [])
+        ep = _draw_episode(split, index, np.random.SeedSequence(key), flows, config)
+        try:
+            ep.validate(collision_distance=config.world.collision_distance)
+        except ValueError:
+            continue
+        return ep
+    raise RuntimeError(f"synthetic/{split}/{index}: no valid start in 100 draws; check SyntheticFlows regions")
+
+
+def _draw_episode(split: str, index: int, seed_seq, flows: SyntheticFlows, config: Config) -> Episode:
     rng = np.random.default_rng(seed_seq)
     dt = config.world.dt
 

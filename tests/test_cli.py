@@ -1,0 +1,80 @@
+"""The crowdzoo command line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import imageio.v3 as iio
+import pytest
+
+from crowdzoo.cli import main
+
+
+def test_eval_json(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert main(["eval", "--policy", "straight", "--setting", "offline", "--episodes", "5", "--json", str(out),
+                 "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert "| straight |" in printed and "SR" in printed
+    d = json.loads(out.read_text())
+    assert {"policy", "dataset", "setting", "episodes", "metrics"} <= set(d)
+    assert set(d["metrics"]) == {"SR", "CR", "TR", "NT", "PL", "MP", "FF"}
+    assert d["episodes"] == 5 and len(d["records"]) == 5
+
+
+def test_render_gif(tmp_path):
+    out = tmp_path / "ep.gif"
+    assert main(["render", "--policy", "orca", "--episode", "2", "--out", str(out)]) == 0
+    frames = iio.imread(out, index=None)
+    assert frames.ndim == 4 and frames.shape[0] > 5
+
+
+def test_data_stats(capsys):
+    assert main(["data", "stats", "--dataset", "synthetic"]) == 0
+    out = capsys.readouterr().out
+    assert "HiCrowd paper" in out and "6 / 19.8 / 63" in out
+
+
+def test_errors_are_clear(capsys):
+    assert main(["eval", "--policy", "nope", "--episodes", "1", "--quiet"]) == 2
+    assert "valid policies" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["eval", "--policy", "orca", "--setting", "sideways"])
+
+
+def test_console_script():
+    r = subprocess.run([sys.executable, "-m", "crowdzoo.cli", "--version"], capture_output=True, text=True)
+    assert r.returncode == 0 and "crowdzoo" in r.stdout
+
+
+@pytest.mark.parametrize("setting", ["online", "offline"])
+@pytest.mark.parametrize("policy", ["orca", "straight"])
+def test_eval_eth_ucy(eth_ucy_dir, tmp_path, setting, policy):
+    out = tmp_path / "r.json"
+    assert main(["eval", "--policy", policy, "--dataset", "eth_ucy", "--setting", setting, "--episodes", "4",
+                 "--data-dir", str(eth_ucy_dir), "--json", str(out), "--quiet"]) == 0
+    assert json.loads(out.read_text())["dataset"] == "eth_ucy"
+
+
+def test_render_eth_ucy(eth_ucy_dir, tmp_path):
+    out = tmp_path / "eth.gif"
+    assert main(["render", "--dataset", "eth_ucy", "--setting", "offline", "--episode", "130", "--policy",
+                 "straight", "--data-dir", str(eth_ucy_dir), "--out", str(out)]) == 0
+    assert iio.imread(out, index=None).shape[0] > 1
+
+
+def test_data_stats_eth_ucy(eth_ucy_dir, capsys):
+    assert main(["data", "stats", "--dataset", "eth_ucy", "--data-dir", str(eth_ucy_dir)]) == 0
+    out = capsys.readouterr().out
+    assert "5 /   7.3 /    22" in out or "5 / 7.3 / 22" in out
+    for scene in ("eth", "hotel", "univ", "zara1", "zara2"):
+        assert scene in out
+
+
+def test_missing_data_error(tmp_path, capsys):
+    assert main(["eval", "--policy", "orca", "--dataset", "eth_ucy", "--data-dir", str(tmp_path / "none"),
+                 "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "CROWDZOO_DATA" in err and "--data-dir" in err

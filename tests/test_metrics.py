@@ -1,0 +1,77 @@
+"""Metrics definitions and the evaluation harness."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from crowdzoo.eval.metrics import EpisodeRecord, aggregate, format_table
+from crowdzoo.eval.runner import evaluate
+from crowdzoo.policies.base import make_policy, policy_names
+from crowdzoo.scenarios import get_episodes
+
+
+def rec(outcome, time, length, mind, steps, stopped):
+    return EpisodeRecord("e", outcome, time, length, mind, steps, stopped)
+
+
+def test_aggregate_definitions():
+    records = [
+        rec("success", 10.0, 9.0, 0.8, 100, 0),
+        rec("success", 14.0, 11.0, 1.2, 140, 14),
+        rec("collision", 3.0, 2.0, 0.4, 30, 0),
+        rec("timeout", 30.0, 5.0, math.inf, 300, 36),
+    ]
+    m = aggregate(records)
+    assert (m["SR"], m["CR"], m["TR"]) == (0.5, 0.25, 0.25)
+    assert m["NT"] == pytest.approx(12.0)  # successes only
+    assert m["PL"] == pytest.approx((9 + 11 + 5) / 3)  # non-collision episodes
+    assert m["MP"] == pytest.approx((0.8 + 1.2 + 0.4) / 3)  # episodes that saw someone
+    assert m["FF"] == pytest.approx(50 / 570)  # pooled control steps
+
+
+def test_aggregate_edge_cases():
+    m = aggregate([rec("collision", 1.0, 1.0, 0.3, 10, 0)])
+    assert math.isnan(m["NT"]) and math.isnan(m["PL"])
+    with pytest.raises(ValueError):
+        aggregate([])
+    table = format_table({"x": m})
+    assert "| x | 0.000 | 1.000 | 0.000 | – | – | 0.30 | 0.000 |" in table
+
+
+def test_policies_registered():
+    assert {"straight", "orca", "mpc"} <= set(policy_names())
+    with pytest.raises(ValueError, match="valid policies"):
+        make_policy("teleport")
+
+
+@pytest.mark.parametrize("name", ["orca", "mpc"])
+def test_evaluation_independent_of_batch_size(name):
+    eps = get_episodes("synthetic", "test")[:6]
+    one = evaluate(make_policy(name), eps, human_policy="orca", num_envs=1)
+    many = evaluate(make_policy(name), eps, human_policy="orca", num_envs=4)
+    assert [r.to_json() for r in one.records] == [r.to_json() for r in many.records]
+
+
+def test_evaluation_records_match_a_manual_rollout():
+    import crowdzoo
+
+    eps = get_episodes("synthetic", "test")
+    res = evaluate(make_policy("straight"), eps[:3], human_policy="replay", num_envs=2)
+    env = crowdzoo.parallel_env(human_policy="replay", split="test")
+    pol = make_policy("straight")
+    for k in range(3):
+        obs, _ = env.reset(options={"episode": k})
+        length, steps, mind = 0.0, 0, math.inf
+        while env.agents:
+            obs, _, _, _, info = env.step({"robot_0": pol.act(obs["robot_0"][None])[0]})
+            length += info["robot_0"]["path_length"]
+            mind = min(mind, info["robot_0"]["min_distance"])
+            steps += 1
+        r = res.records[k]
+        assert r.steps == steps and r.path_length == pytest.approx(length)
+        assert r.min_distance <= mind + 1e-12
+        want = "collision" if info["robot_0"]["collision"] else ("success" if info["robot_0"]["goal"] else "timeout")
+        assert r.outcome == want
