@@ -90,6 +90,26 @@ def cmd_render(args) -> int:
     return 0
 
 
+def cmd_figure(args) -> int:
+    from crowdzoo.policies.base import make_policy
+    from crowdzoo.viz.compare import comparison_figure, run_episode
+
+    episode = _episodes(args)[args.episode]
+    runs = {}
+    for name in args.policies.split(","):
+        args.policy = name
+        runs[_DISPLAY.get(name, name)] = run_episode(make_policy(name, **_policy_kwargs(args)), episode,
+                                                     human_policy=SETTINGS[args.setting], backend=args.backend)
+    out = comparison_figure(runs, episode, args.out, snapshots=args.snapshots,
+                            title=f"{episode.name} ({args.setting})")
+    print(f"wrote {out}: " + ", ".join(f"{k} {r.outcome}" for k, r in runs.items()))
+    return 0
+
+
+_DISPLAY = {"hicrowd": "HiCrowd", "mpc": "MPC", "orca": "ORCA", "sarl": "SARL", "crowdattn": "CrowdAttn",
+            "straight": "Straight"}
+
+
 def cmd_data_stats(args) -> int:
     if args.dataset == "eth_ucy":
         from crowdzoo.scenarios import eth_ucy
@@ -164,6 +184,15 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--fps", type=int, default=10)
     r.add_argument("--checkpoint", default=None)
     r.set_defaults(func=cmd_render)
+
+    f = sub.add_parser("figure", help="one test episode run by several methods side by side (HiCrowd Fig. 3)")
+    f.add_argument("--policies", default="hicrowd,mpc,orca", help="comma-separated policy names")
+    _add_common(f)
+    f.add_argument("--episode", type=int, default=0)
+    f.add_argument("--snapshots", type=int, default=4)
+    f.add_argument("--out", default="comparison.png")
+    f.add_argument("--checkpoint", default=None)
+    f.set_defaults(func=cmd_figure)
 
     t = sub.add_parser("train", help="train a learned robot policy (hicrowd, sarl, crowdattn)")
     t.add_argument("method", choices=list(TRAINERS))
