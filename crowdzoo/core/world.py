@@ -86,7 +86,7 @@ class World:
     Attributes (state, batch first):
         robot_pose (B, 3) m, m, rad · robot_control (B, 2) m/s, rad/s · robot_goal (B, 2) m
         human_pos (B, N, 2) m · human_vel (B, N, 2) m/s · human_goal (B, N, 2) m · human_active (B, N) bool
-        human_pref_speed (B, N) m/s
+        human_radius (B, N) m (ORCA radii) · human_pref_speed (B, N) m/s
         track_pos (B, T, N, 2), track_vel (B, T, N, 2), track_active (B, T, N): the episodes' recorded tracks
         t (B,) steps taken · max_steps (B,) · done (B,) bool
     """
@@ -111,6 +111,7 @@ class World:
         self.human_vel = np.zeros((B, N, 2))
         self.human_goal = np.zeros((B, N, 2))
         self.human_active = np.zeros((B, N), bool)
+        self.human_radius = np.zeros((B, N))
         self.human_pref_speed = np.zeros((B, N))
         self.num_humans = np.zeros(B, np.int64)
         self.track_pos = np.zeros((B, T, N, 2))
@@ -126,7 +127,7 @@ class World:
         if (N, T) == (self.N, self.T):
             return
         old = {k: getattr(self, k) for k in (
-            "human_pos", "human_vel", "human_goal", "human_active", "human_pref_speed",
+            "human_pos", "human_vel", "human_goal", "human_active", "human_radius", "human_pref_speed",
             "track_pos", "track_vel", "track_active")}
         keep = {k: getattr(self, k).copy() for k in (
             "robot_pose", "robot_control", "robot_goal", "num_humans", "t", "max_steps", "done")}
@@ -173,6 +174,8 @@ class World:
             self.human_goal[b, :n] = ep.human_goals
             self.human_pref_speed[b] = 0.0
             self.human_pref_speed[b, :n] = ep.human_pref_speed
+            self.human_radius[b] = 0.0
+            self.human_radius[b, :n] = cfg.world.human_radius
             self.num_humans[b] = n
             self.robot_pose[b] = (ep.robot_start[0], ep.robot_start[1], ep.robot_heading)
             self.robot_control[b] = 0.0

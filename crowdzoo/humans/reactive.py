@@ -75,10 +75,10 @@ class OrcaHumans:
         mask = np.empty((B, N + 1), bool)
         _prepare(
             world.human_pos, world.human_vel, world.human_goal, world.human_pref_speed, world.human_active,
-            world.robot_pose, world.robot_control, self.max_speed,
+            world.robot_pose, world.robot_control, self.max_speed, world.human_radius,
             pref_override if has_override else np.zeros((B, N, 2)),
             override if has_override else np.zeros((B, N), bool),
-            dt, cfg.world.human_radius, cfg.robot.radius, cfg.robot.v_max,
+            dt, cfg.robot.radius, cfg.robot.v_max,
             all_pos, all_vel, all_pref, radius, vmax, mask,
         )
         new_vel = orca_step(
@@ -98,8 +98,8 @@ class OrcaHumans:
 
 
 @njit(cache=True)
-def _prepare(pos, vel, goal, pref_speed, active, robot_pose, robot_control, max_speed, pref_override, override,
-             dt, human_radius, robot_radius, robot_vmax, all_pos, all_vel, all_pref, radius, vmax, mask):
+def _prepare(pos, vel, goal, pref_speed, active, robot_pose, robot_control, max_speed, human_radius, pref_override,
+             override, dt, robot_radius, robot_vmax, all_pos, all_vel, all_pref, radius, vmax, mask):
     """ORCA inputs: the pedestrians (preferred velocity towards the destination, or the action given) and the
     robot as agent N with its current velocity."""
     B, N = active.shape
@@ -121,7 +121,7 @@ def _prepare(pos, vel, goal, pref_speed, active, robot_pose, robot_control, max_
                     s = min(pref_speed[b, n], d / dt) / d
                 all_pref[b, n, 0] = gx * s
                 all_pref[b, n, 1] = gy * s
-            radius[b, n] = human_radius
+            radius[b, n] = human_radius[b, n]
             vmax[b, n] = max_speed[b, n]
             mask[b, n] = active[b, n]
         th = robot_pose[b, 2]
