@@ -196,3 +196,14 @@ def test_world_reset_subset_keeps_others():
     w.reset([eps[2]], [0])
     assert w.t.tolist() == [0, 5]
     np.testing.assert_array_equal(w.robot_pose[1], pose1)
+
+
+def test_invalid_episode_rejected_where_made():
+    good = static_episode([[3.0, 3.0]])
+    kw = {k: getattr(good, k) for k in good.__dataclass_fields__}
+    with pytest.raises(ValueError, match="human_goals"):
+        Episode(**{**kw, "human_goals": np.zeros((2, 2))})
+    with pytest.raises(ValueError, match="robot_goal holds NaN"):
+        Episode(**{**kw, "robot_goal": np.array([np.nan, 0.0])})
+    with pytest.raises(ValueError, match="time limit needs"):
+        Episode(**{**kw, "time_limit": 100.0})

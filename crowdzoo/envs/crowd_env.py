@@ -79,8 +79,9 @@ class CrowdParallelEnv(ParallelEnv):
     at rest; pedestrians start where their tracks start.
 
     ## Episode End
-    The robot *terminates* on reaching the goal or on a collision (centre distance < d_c = 0.5 m); a collision
-    ends the episode, unlike the public HiCrowd code. It is *truncated* at the time limit (3× the straight-line
+    The robot *terminates* on reaching the goal or on a collision (centre distance < d_c = 0.5 m; with
+    `backend="mujoco"`, a robot–pedestrian contact, reported in `info` as `contact_force` (N) and
+    `contact_humans`); a collision ends the episode, unlike the public HiCrowd code. It is *truncated* at the time limit (3× the straight-line
     time). When the robot is done every remaining pedestrian is truncated and `agents` empties. A pedestrian that
     leaves the scene earlier (end of its track, or arrival at its destination under ORCA) terminates.
     `infos["robot_0"]` carries what the metrics need: `collision`, `goal`, `timeout`, `min_distance`,
@@ -236,6 +237,8 @@ class CrowdParallelEnv(ParallelEnv):
             "timeout": False,
             "path_length": 0.0,
         }
+        if hasattr(w, "contact_info"):  # physics backend: the contact behind a collision
+            info.update(w.contact_info(0))
         if events is not None:
             info.update(
                 collision=bool(events.collision[0]),

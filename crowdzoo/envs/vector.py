@@ -126,6 +126,8 @@ class CrowdVectorEnv(VectorEnv):
             "episode_index": self.episode_index.copy(),
             "min_distance": w.min_human_distance(),
         }
+        if hasattr(w, "contact_infos"):  # physics backend: contact force (N) and the pedestrians touched
+            info.update(w.contact_infos())
         if events is None:
             info.update(collision=np.zeros(B, bool), goal=np.zeros(B, bool), timeout=np.zeros(B, bool),
                         path_length=np.zeros(B))

@@ -76,6 +76,9 @@ class MujocoCrowdSim:
         physics_dt: physics time step (s); world.dt must be an integer multiple of it. Default 5 ms
             (20 sub-steps per 0.1 s step), see the module docstring.
         top_view_size: height (m) of the floor area the orthographic top-down camera sees.
+        model: optional `mujoco.MjModel` compiled by `scene.build_scene` with the same arguments, to share one
+            compiled model between several sims (each keeps its own `mujoco.MjData`; a model is read-only while
+            stepping). Built here when None.
 
     Example::
 
@@ -92,12 +95,22 @@ class MujocoCrowdSim:
         world: WorldConfig = DEFAULT.world,
         physics_dt: float = C.PHYSICS_DT,
         top_view_size: float = 20.0,
+        model=None,
     ) -> None:
         mujoco = import_mujoco()
         self._mj = mujoco
-        self.model = build_scene(
-            num_humans, robot=robot, world=world, physics_dt=physics_dt, top_view_size=top_view_size
-        )
+        if model is None:
+            model = build_scene(
+                num_humans, robot=robot, world=world, physics_dt=physics_dt, top_view_size=top_view_size
+            )
+        elif not isinstance(model, mujoco.MjModel):
+            raise TypeError(f"model must be a mujoco.MjModel from build_scene, got {type(model).__name__}")
+        elif model.nmocap != num_humans or model.opt.timestep != physics_dt:
+            raise ValueError(
+                f"model has {model.nmocap} pedestrians and physics step {model.opt.timestep} s; this sim needs "
+                f"num_humans = {num_humans} and physics_dt = {physics_dt} s (build it with build_scene)"
+            )
+        self.model = model
         self.data = mujoco.MjData(self.model)
         self.num_humans = int(num_humans)
         self.robot = robot
@@ -284,12 +297,14 @@ class MujocoCrowdSim:
         return self._human_active.copy()
 
     # ------------------------------------------------------------------------------------------ rendering
-    def render(self, camera: str = "track", width: int = 640, height: int = 480) -> np.ndarray:
+    def render(self, camera: str = "track", width: int = 640, height: int = 480, goal=None) -> np.ndarray:
         """Render the current state offscreen.
 
         Args:
             camera: "track" (follows the robot) or "top" (top-down over the origin).
             width, height: image size in pixels (at most 1920 × 1080, the scene's offscreen buffer).
+            goal: optional (2,) robot goal (m), drawn as a green disc of ``WorldConfig.goal_radius`` with a pole
+                (visual only: not part of the model, so it changes nothing in the simulation).
 
         Returns:
             (height, width, 3) uint8 RGB image.
@@ -315,7 +330,25 @@ class MujocoCrowdSim:
             renderer = self._mj.Renderer(self.model, height=key[1], width=key[0])
             self._renderers[key] = renderer
         renderer.update_scene(self.data, camera=names[camera])
+        if goal is not None:
+            g = np.asarray(goal, dtype=np.float64)
+            if g.shape != (2,) or not np.isfinite(g).all():
+                raise ValueError(f"goal must be a finite (2,) position (m), got {goal!r}")
+            self._add_goal_marker(renderer.scene, g)
         return renderer.render().copy()
+
+    def _add_goal_marker(self, scene, goal: np.ndarray) -> None:
+        """Append a disc (goal radius) and a thin pole at `goal` to an mjvScene."""
+        mj = self._mj
+        cyl = mj.mjtGeom.mjGEOM_CYLINDER
+        rgba = np.array([0.15, 0.75, 0.3, 0.65], dtype=np.float32)
+        pole_h = 0.5 * C.HUMAN_HEIGHT
+        for size, z in (((self.world.goal_radius, 0.004, 0.0), 0.004), ((0.03, 0.5 * pole_h, 0.0), 0.5 * pole_h)):
+            if scene.ngeom >= scene.maxgeom:
+                return
+            mj.mjv_initGeom(scene.geoms[scene.ngeom], cyl, np.array(size), np.array([goal[0], goal[1], z]),
+                            np.eye(3).ravel(), rgba)
+            scene.ngeom += 1
 
     def close(self) -> None:
         """Free the renderers' GL contexts."""

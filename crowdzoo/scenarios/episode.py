@@ -54,6 +54,10 @@ class Episode:
     human_pref_speed: np.ndarray
     start_frame: int = 0
 
+    def __post_init__(self) -> None:
+        # An episode is checked where it is made: shapes, finiteness and the time grid (see `validate`).
+        self.validate()
+
     @property
     def num_steps(self) -> int:
         """T, the number of track steps."""
