@@ -108,6 +108,39 @@ def open_loop(kin: dict, config=DEFAULT) -> dict:
     return {"poses": np.array(poses), "contact": np.array(contact, bool)}
 
 
+def tracked(kin: dict, config=DEFAULT, gains=(4.0, 25.0, 8.0)) -> dict:
+    """Follow a kinematic run's path in MuJoCo with a trajectory-tracking controller (Kanayama, Kimura,
+    Miyazaki, Noguchi, "A stable tracking control method for an autonomous mobile robot", ICRA 1990): the
+    kinematic (v_r, ω_r) as feed-forward plus feedback on the pose error to the kinematic pose at the same time,
+    ``v = v_r cos e_θ + k_x e_x``, ``ω = ω_r + v_r (k_y e_y + k_θ sin e_θ)`` (errors in the robot frame),
+    clipped to the limits. This is how a planner's unicycle path is executed on a real base, so it measures
+    whether the physical robot can realise the kinematic path. Pedestrians as in `open_loop`.
+    """
+    from crowdzoo.core.robot import clip_control, wrap_angle
+    from crowdzoo.mujoco.sim import MujocoCrowdSim
+
+    kx, ky, kth = gains
+    hp, ha, ref = kin["human_pos"], kin["human_active"], kin["poses"]
+    sim = MujocoCrowdSim(hp.shape[1], robot=config.robot, world=config.world)
+    sim.reset(ref[0], hp[0], ha[0])
+    pose = ref[0].copy()
+    poses, contact = [pose.copy()], []
+    for t, (vr, wr) in enumerate(kin["controls"]):
+        # aim at where the kinematic robot is after this step
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        dx, dy = ref[t + 1, 0] - pose[0], ref[t + 1, 1] - pose[1]
+        ex, ey = c * dx + s * dy, -s * dx + c * dy
+        eth = float(wrap_angle(np.array(ref[t + 1, 2] - pose[2])))
+        u = clip_control(np.array([[vr * np.cos(eth) + kx * ex, wr + vr * (ky * ey + kth * np.sin(eth))]]),
+                         config.robot)[0]
+        r = sim.step(u[0], u[1], hp[t + 1], ha[t + 1])
+        pose = np.asarray(r.pose, float)
+        poses.append(pose.copy())
+        contact.append(r.collided)
+    sim.close()
+    return {"poses": np.array(poses), "contact": np.array(contact, bool)}
+
+
 # ----------------------------------------------------------------------------------------------- errors
 def path_deviation(points: np.ndarray, path: np.ndarray) -> np.ndarray:
     """Distance (m) from each of `points` (M, 2) to the polyline `path` (P, 2). Shape: (M,)."""
@@ -165,8 +198,10 @@ def sim2sim(episodes, *, setting: str, policy_name: str = "mpc", rate_fraction: 
         ol = open_loop(k)
         o = compare(ol["poses"], k["poses"])
         c = compare(m["poses"], k["poses"])
+        tr = tracked(k)
         rows.append({
-            "open": o, "closed": c,
+            "open": o, "closed": c, "tracked": compare(tr["poses"], k["poses"]),
+            "tracked_agree": bool(tr["contact"].any()) == (k["outcome"] == "collision"),
             "open_agree": bool(ol["contact"].any()) == (k["outcome"] == "collision"),
             "closed_agree": (m["outcome"] == "collision") == (k["outcome"] == "collision"),
             "kin_outcome": k["outcome"], "mj_outcome": m["outcome"],
@@ -258,6 +293,7 @@ def main(argv=None) -> None:
             print(hdr)
             print("-" * len(hdr))
             print(_summary(rows, "open"))
+            print(_summary(rows, "tracked"))
             print(_summary(rows, "closed"))
             if args.rate_fraction > 0:
                 rl = sim2sim(eps, setting=setting, policy_name=args.policy, rate_fraction=args.rate_fraction)["rows"]
