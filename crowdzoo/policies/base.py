@@ -33,25 +33,35 @@ def register(name: str):
     return deco
 
 
+BUILTIN = {
+    "straight": "crowdzoo.policies.baselines",
+    "orca": "crowdzoo.policies.baselines",
+    "mpc": "crowdzoo.policies.mpc_policy",
+    "hicrowd": "crowdzoo.policies.hicrowd",
+    "sarl": "crowdzoo.policies.sarl",
+    "crowdattn": "crowdzoo.policies.crowdattn",
+}
+"""Built-in policy name -> the module that registers it (imported on first use, so the rule-based policies
+need no torch)."""
+
+
 def policy_names() -> list[str]:
-    _load_builtin()
-    return sorted(_REGISTRY)
+    return sorted(set(BUILTIN) | set(_REGISTRY))
 
 
 def make_policy(name: str, **kwargs) -> RobotPolicy:
     """The robot policy registered as `name`; keyword arguments go to its factory."""
-    _load_builtin()
-    if name not in _REGISTRY:
-        raise ValueError(f"unknown policy {name!r}; valid policies are {sorted(_REGISTRY)}")
-    return _REGISTRY[name](**kwargs)
+    if name not in _REGISTRY and name in BUILTIN:
+        import importlib
 
-
-def _load_builtin() -> None:
-    import importlib
-
-    for mod in ("crowdzoo.policies.baselines", "crowdzoo.policies.mpc_policy"):
         try:
-            importlib.import_module(mod)
-        except ModuleNotFoundError as exc:  # a policy module not present in this install
-            if exc.name != mod:
-                raise
+            importlib.import_module(BUILTIN[name])
+        except ModuleNotFoundError as exc:
+            if exc.name in ("torch", "stable_baselines3", "rsl_rl", "tensordict"):
+                raise ModuleNotFoundError(
+                    f'policy {name!r} needs the train extra ({exc.name} is missing): pip install "crowdzoo[train]"'
+                ) from exc
+            raise
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown policy {name!r}; valid policies are {policy_names()}")
+    return _REGISTRY[name](**kwargs)
