@@ -58,7 +58,7 @@ def _policy_kwargs(args) -> dict:
     kw = {}
     if getattr(args, "checkpoint", None):
         kw["checkpoint"] = args.checkpoint
-    if args.policy in ("hicrowd",):
+    if args.policy in ("hicrowd", "sarl", "crowdattn"):
         kw.setdefault("dataset", args.dataset)
         kw.setdefault("setting", args.setting)
     return kw

@@ -1,0 +1,192 @@
+"""HiCrowd, deployable: a learned follow-point actor above the sampling MPC (Zhu et al., "HiCrowd", Sec. III).
+
+Every `MPCConfig.steps_per_decision` (10) control steps of an env, the actor maps the robot observation to a
+follow point (deterministic: the mean action); in between, the point is held fixed in the world and the MPC
+tracks it (`crowdzoo.envs.hicrowd.hold_follow_point` / `held_follow_point`, the very functions the training env
+runs). The policy sees only observations, never the world, so it runs as well in the kinematic world as in the
+MuJoCo backend or on a robot.
+
+Batch = single: the actor is evaluated row by row (one (1, D) forward per env that needs a new follow point),
+so a row's follow point never depends on the other rows of the batch (a batched matmul may round differently
+for different batch sizes); the MPC is per-env already. A decision costs one small forward per env.
+
+Checkpoints (`policies/hicrowd/<dataset>_<setting>.pt`, written by `crowdzoo train hicrowd`) hold the actor's
+weights as plain tensors and its architecture in the metadata (`actor_spec`): an MLP (Linear + activation),
+then either `tanh` scaled to the follow-point square (SAC) or a clip to it (PPO's Gaussian mean).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from crowdzoo.config import DEFAULT, Config
+from crowdzoo.control.mpc import SamplingMPC
+from crowdzoo.core.observation import observation_dim
+from crowdzoo.envs.hicrowd import SETTINGS, held_follow_point, hold_follow_point, mpc_control
+from crowdzoo.policies.base import register
+
+CHECKPOINT_KIND = "hicrowd"
+ACTIVATIONS = ("relu", "elu", "tanh")
+OUTPUTS = ("tanh", "clip")
+
+
+def default_checkpoint(dataset: str, setting: str) -> Path:
+    """Where the shipped checkpoint of (`dataset`, `setting`) lives: policies/hicrowd/<dataset>_<setting>.pt."""
+    from crowdzoo.paths import policies_dir
+
+    return policies_dir() / "hicrowd" / f"{dataset}_{setting}.pt"
+
+
+def train_command(dataset: str, setting: str) -> str:
+    return (f"make it with `crowdzoo train hicrowd --algo sac --dataset {dataset} --setting {setting} "
+            f"--out runs/hicrowd/{dataset}_{setting}` and copy its policy.pt to "
+            f"{default_checkpoint(dataset, setting)}, or pass checkpoint=PATH")
+
+
+def check_actor_spec(spec: dict) -> dict:
+    """Validate an actor architecture {"obs_dim", "hidden", "activation", "output", "bound"}; returns it."""
+    if not isinstance(spec, dict):
+        raise ValueError(f"actor_spec must be a dict, got {type(spec).__name__}")
+    missing = [k for k in ("obs_dim", "hidden", "activation", "output", "bound") if k not in spec]
+    if missing:
+        raise ValueError(f"actor_spec lacks {missing}")
+    if spec["activation"] not in ACTIVATIONS:
+        raise ValueError(f"actor_spec activation must be one of {ACTIVATIONS}, got {spec['activation']!r}")
+    if spec["output"] not in OUTPUTS:
+        raise ValueError(f"actor_spec output must be one of {OUTPUTS}, got {spec['output']!r}")
+    if not (isinstance(spec["obs_dim"], int) and spec["obs_dim"] > 0):
+        raise ValueError(f"actor_spec obs_dim must be a positive int, got {spec['obs_dim']!r}")
+    if not all(isinstance(h, int) and h > 0 for h in spec["hidden"]):
+        raise ValueError(f"actor_spec hidden must list positive ints, got {spec['hidden']!r}")
+    if not (float(spec["bound"]) > 0):
+        raise ValueError(f"actor_spec bound must be > 0, got {spec['bound']!r}")
+    return spec
+
+
+def build_actor(spec: dict, state: dict | None = None):
+    """The actor network of `spec` (torch `nn.Sequential` of Linear/activation, last Linear has 2 outputs),
+    loaded with `state` {"net.<i>.weight"/"net.<i>.bias": tensor} when given."""
+    import torch
+
+    check_actor_spec(spec)
+    act = {"relu": torch.nn.ReLU, "elu": torch.nn.ELU, "tanh": torch.nn.Tanh}[spec["activation"]]
+    dims = [spec["obs_dim"], *spec["hidden"], 2]
+    layers = []
+    for i in range(len(dims) - 1):
+        layers.append(torch.nn.Linear(dims[i], dims[i + 1]))
+        if i < len(dims) - 2:
+            layers.append(act())
+    net = torch.nn.Sequential(*layers)
+    if state is not None:
+        own = {k[len("net."):]: v for k, v in state.items() if k.startswith("net.")}
+        try:
+            net.load_state_dict(own, strict=True)
+        except RuntimeError as exc:
+            raise ValueError(f"actor weights do not match the architecture {spec}: {exc}") from exc
+    net.eval()
+    return net
+
+
+def actor_state(net) -> dict:
+    """{"net.<i>.weight": tensor, ...} of an actor from `build_actor`, for `save_checkpoint`."""
+    return {f"net.{k}": v.detach().clone() for k, v in net.state_dict().items()}
+
+
+def actor_follow_points(net, spec: dict, obs: np.ndarray) -> np.ndarray:
+    """Deterministic follow points (B, 2) (m, robot frame) of observations `obs` (B, D), row by row."""
+    import torch
+
+    obs = np.asarray(obs, np.float32)
+    out = np.empty((obs.shape[0], 2))
+    bound = float(spec["bound"])
+    with torch.inference_mode():
+        for b in range(obs.shape[0]):
+            y = net(torch.from_numpy(obs[b : b + 1]))[0].double().numpy()
+            out[b] = bound * np.tanh(y) if spec["output"] == "tanh" else np.clip(y, -bound, bound)
+    return out
+
+
+@register("hicrowd")
+class HiCrowdPolicy:
+    """HiCrowd's robot policy: learned follow points, tracked by the sampling MPC.
+
+    Args:
+        checkpoint: a checkpoint file; default `policies/hicrowd/<dataset>_<setting>.pt`.
+        dataset, setting: pick the default checkpoint ("synthetic"/"eth_ucy", "online"/"offline").
+        config: constants (K, r_obs, the MPC's); must match those the checkpoint was trained with.
+        actor, actor_spec: an in-memory actor (from `build_actor`) instead of a checkpoint (used in training).
+        mpc_options: passed to `SamplingMPC`; default: those recorded in the checkpoint.
+    """
+
+    name = "hicrowd"
+
+    def __init__(self, checkpoint=None, dataset: str = "synthetic", setting: str = "online", *,
+                 config: Config = DEFAULT, actor=None, actor_spec: dict | None = None,
+                 mpc_options: dict | None = None):
+        if setting not in SETTINGS:
+            raise ValueError(f"unknown setting {setting!r}; valid settings are {sorted(SETTINGS)}")
+        self.config = config
+        self.meta: dict = {}
+        if actor is not None:
+            if actor_spec is None:
+                raise ValueError("actor_spec is required with actor")
+            self.spec = check_actor_spec(actor_spec)
+            self.actor = actor
+        else:
+            from crowdzoo.train.common import load_checkpoint
+
+            path = Path(checkpoint) if checkpoint is not None else default_checkpoint(dataset, setting)
+            hint = train_command(dataset, setting) if checkpoint is None else None
+            state, self.meta = load_checkpoint(path, kind=CHECKPOINT_KIND, hint=hint)
+            try:
+                self.spec = check_actor_spec(self.meta.get("actor_spec"))
+            except ValueError as exc:
+                raise ValueError(f"checkpoint {path}: {exc}") from exc
+            try:
+                self.actor = build_actor(self.spec, state)
+            except ValueError as exc:
+                raise ValueError(f"checkpoint {path}: {exc}") from exc
+            self.checkpoint = path
+            if mpc_options is None:
+                mpc_options = self.meta.get("mpc_options") or {}
+        K = config.world.max_humans_observed
+        if self.spec["obs_dim"] != observation_dim(K):
+            raise ValueError(f"the actor takes observations of length {self.spec['obs_dim']}, but K = {K} gives "
+                             f"{observation_dim(K)}; use the config it was trained with")
+        self.mpc = SamplingMPC(config.mpc, config.robot, config.world.dt, **(mpc_options or {}))
+        self.period = int(config.mpc.steps_per_decision)
+        self._count = np.zeros(0, np.int64)
+        self._anchor = np.zeros((0, 2))
+
+    def _ensure(self, B: int) -> None:
+        if self._count.shape[0] != B:
+            self._count = np.zeros(B, np.int64)
+            self._anchor = np.zeros((B, 2))
+
+    def reset(self, env_ids=None) -> None:
+        """Start new episodes in `env_ids` (all when None): their next `act` queries the actor."""
+        if env_ids is None:
+            self._count[:] = 0
+        else:
+            ids = np.asarray(env_ids, dtype=np.int64).reshape(-1)
+            ids = ids[ids < self._count.shape[0]]
+            self._count[ids] = 0
+
+    def follow_points(self, obs: np.ndarray) -> np.ndarray:
+        """The actor's deterministic follow points for `obs` (B, D): (B, 2) m, robot frame."""
+        return actor_follow_points(self.actor, self.spec, obs)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Controls (B, 2) (v m/s, ω rad/s) for observations `obs` (B, 6 + 5K)."""
+        obs = np.asarray(obs, np.float32)
+        if obs.ndim != 2 or obs.shape[1] != self.spec["obs_dim"]:
+            raise ValueError(f"obs must have shape (B, {self.spec['obs_dim']}), got {obs.shape}")
+        B = obs.shape[0]
+        self._ensure(B)
+        new = np.flatnonzero(self._count % self.period == 0)
+        if new.size:
+            self._anchor[new] = hold_follow_point(obs[new], self.follow_points(obs[new]))
+        self._count += 1
+        return mpc_control(self.mpc, obs, held_follow_point(obs, self._anchor))

@@ -1,0 +1,412 @@
+"""Training helpers shared by crowdzoo's trainers (HiCrowd here; SARL and CrowdAttn reuse them).
+
+Nothing here knows a method. What it offers:
+
+- `seed_everything`, `torch_threads`: determinism by seed, one torch thread by default (2 shared cores);
+- `split_heldout`, `EpisodeView`: an evenly spaced held-out subset of the *train* split for learning curves
+  (never the test set);
+- `evaluate_heldout`: run each held-out episode once in a crowdzoo vector env and return success rate and
+  return (any env with crowdzoo's `infos`: `goal`, `collision`, `timeout`; SAME_STEP autoreset);
+- `LearningCurve`: points (transitions, success rate, return) -> JSON + PNG
+  (`crowdzoo.viz.figures.learning_curve_figure`) + TensorBoard scalars;
+- `tensorboard_writer`, `progress_bar`: logging with lazy imports;
+- `EpisodeTracker`, `SB3VecEnv`: episode returns, and a stable-baselines3 `VecEnv` adapter of any crowdzoo
+  Gymnasium vector env (terminated vs truncated reach SB3 as `infos[i]["TimeLimit.truncated"]` with
+  `infos[i]["terminal_observation"]`);
+- `save_checkpoint`, `load_checkpoint`: a checkpoint is a plain dict of tensors plus JSON-like metadata written by
+  `torch.save` (atomically) and read by `torch.load(weights_only=True)`; a missing, corrupt, truncated or
+  mismatched file gets an error naming it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+CHECKPOINT_FORMAT = "crowdzoo-checkpoint"
+CHECKPOINT_VERSION = 1
+
+TRAIN_EXTRA_HINT = 'training needs the train extra: pip install "crowdzoo[train]"'
+
+
+def _torch():
+    try:
+        import torch
+    except ImportError as exc:  # pragma: no cover
+        raise ModuleNotFoundError(TRAIN_EXTRA_HINT) from exc
+    return torch
+
+
+# ---------------------------------------------------------------------------------------------------- seeding
+
+
+def torch_threads(n: int = 1) -> None:
+    """Set torch's intra-op threads (1 by default: two threads ran up to 50× slower on 2 shared cores)."""
+    _torch().set_num_threads(int(n))
+
+
+def seed_everything(seed: int) -> None:
+    """Seed Python's, NumPy's and torch's global generators with `seed` (an int ≥ 0)."""
+    if not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative int, got {seed!r}")
+    random.seed(int(seed))
+    np.random.seed(int(seed) % 2**32)
+    _torch().manual_seed(int(seed))
+
+
+# ---------------------------------------------------------------------------------------------------- episodes
+
+
+class EpisodeView(Sequence):
+    """A lazy subset of an episode sequence (e.g. `get_episodes(...)`): `episodes[indices[i]]`, itself a Sequence."""
+
+    def __init__(self, episodes: Sequence, indices):
+        n = len(episodes)
+        idx = np.asarray(indices, dtype=np.int64).reshape(-1)
+        if idx.size and (idx.min() < 0 or idx.max() >= n):
+            raise ValueError(f"episode indices must lie in [0, {n})")
+        self._episodes, self.indices = episodes, idx
+
+    def __len__(self) -> int:
+        return int(self.indices.size)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        i = int(i)
+        if i < 0:
+            i += len(self)
+        if not 0 <= i < len(self):
+            raise IndexError(f"episode index {i} out of range for {len(self)} episodes")
+        return self._episodes[int(self.indices[i])]
+
+
+def split_heldout(episodes: Sequence, num_heldout: int) -> tuple[EpisodeView, EpisodeView]:
+    """(train, held_out): `num_heldout` evenly spaced episodes of `episodes` are held out for learning curves.
+
+    Evenly spaced rather than the last ones, so that a set ordered by scene (ETH-UCY: eth, hotel, univ, zara1,
+    zara2) contributes every scene to the held-out slice. The two never overlap.
+    """
+    n = len(episodes)
+    k = int(num_heldout)
+    if not 0 < k < n:
+        raise ValueError(f"num_heldout must lie in (0, {n}) for a set of {n} episodes, got {num_heldout}")
+    held = np.unique(np.floor((np.arange(k) + 0.5) * n / k).astype(np.int64))
+    rest = np.setdiff1d(np.arange(n), held)
+    return EpisodeView(episodes, rest), EpisodeView(episodes, held)
+
+
+def evaluate_heldout(env, act: Callable[[np.ndarray], np.ndarray], *, max_env_steps: int = 100_000) -> dict:
+    """Run every episode of `env`'s episode set once, env i on episode i, and summarise.
+
+    Args:
+        env: a crowdzoo Gymnasium vector env with `num_envs == len(its episode set)`, SAME_STEP autoreset and
+            per-env `infos` arrays `goal`, `collision`, `timeout` (e.g. `crowdzoo.vector_env(...)` or the HiCrowd
+            decision env built with `episodes=held_out`).
+        act: deterministic policy, observations (B, D) -> actions (B, A).
+        max_env_steps: safety stop (env steps).
+
+    Returns:
+        {"success_rate", "collision_rate", "timeout_rate", "return", "return_std", "length", "episodes"}: rates
+        in [0, 1], the mean and std of the undiscounted episode return, the mean episode length in env steps.
+    """
+    B = env.num_envs
+    obs, _ = env.reset(options={"episodes": np.arange(B)})
+    ret = np.zeros(B)
+    length = np.zeros(B, np.int64)
+    running = np.ones(B, bool)
+    outcome = np.full(B, "", dtype=object)
+    for _ in range(max_env_steps):
+        obs, reward, terminated, truncated, infos = env.step(act(obs))
+        ret += np.where(running, reward, 0.0)
+        length += running
+        final = infos.get("final_info", infos)
+        ended = running & (terminated | truncated)
+        for b in np.flatnonzero(ended):
+            outcome[b] = "success" if final["goal"][b] else ("collision" if final["collision"][b] else "timeout")
+        running &= ~ended
+        if not running.any():
+            break
+    else:
+        raise RuntimeError(f"held-out evaluation did not finish within {max_env_steps} env steps")
+    return {
+        "success_rate": float(np.mean(outcome == "success")),
+        "collision_rate": float(np.mean(outcome == "collision")),
+        "timeout_rate": float(np.mean(outcome == "timeout")),
+        "return": float(ret.mean()),
+        "return_std": float(ret.std()),
+        "length": float(length.mean()),
+        "episodes": int(B),
+    }
+
+
+# ---------------------------------------------------------------------------------------------------- logging
+
+
+def progress_bar(total: int, desc: str, *, disable: bool = False, unit: str = "tr"):
+    """A tqdm bar over `total` units (transitions by default)."""
+    from tqdm import tqdm
+
+    return tqdm(total=int(total), desc=desc, unit=unit, disable=disable, dynamic_ncols=True, smoothing=0.05)
+
+
+class _NoWriter:
+    def add_scalar(self, *args, **kwargs) -> None:
+        pass
+
+    def flush(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def tensorboard_writer(log_dir: str | os.PathLike | None):
+    """A `torch.utils.tensorboard.SummaryWriter` on `log_dir`, or a no-op writer when it is None or
+    TensorBoard is not installed (a warning says so)."""
+    if log_dir is None:
+        return _NoWriter()
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:  # pragma: no cover
+        import warnings
+
+        warnings.warn("tensorboard is not installed; no TensorBoard logs are written (pip install tensorboard)")
+        return _NoWriter()
+    return SummaryWriter(log_dir=str(log_dir), flush_secs=30)
+
+
+class LearningCurve:
+    """Held-out evaluation points against training transitions."""
+
+    def __init__(self, label: str, writer=None):
+        self.label = label
+        self.writer = writer or _NoWriter()
+        self.points: list[dict] = []
+
+    def add(self, transitions: int, result: dict, wall_time: float | None = None) -> None:
+        """Record `result` (an `evaluate_heldout` dict) at `transitions` and log it to TensorBoard."""
+        point = {"transitions": int(transitions), **result}
+        if wall_time is not None:
+            point["wall_time_s"] = float(wall_time)
+        self.points.append(point)
+        for key in ("success_rate", "collision_rate", "timeout_rate", "return"):
+            if key in result:
+                self.writer.add_scalar(f"heldout/{key}", result[key], int(transitions))
+
+    def as_dict(self) -> dict:
+        """{"transitions": [...], "success_rate": [...], "return": [...], "return_std": [...], ...}."""
+        keys = ("transitions", "success_rate", "collision_rate", "timeout_rate", "return", "return_std")
+        out = {k: [p[k] for p in self.points if k in p] for k in keys}
+        out["points"] = self.points
+        return out
+
+    def save(self, json_path, png_path=None, *, title: str | None = None) -> None:
+        """Write the curve as JSON and (when it has points) as a PNG."""
+        json_path = Path(json_path)
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(json.dumps({"label": self.label, **self.as_dict()}, indent=1, allow_nan=True))
+        if png_path is not None and self.points:
+            from crowdzoo.viz.figures import learning_curve_figure
+
+            d = self.as_dict()
+            curve = {k: d[k] for k in ("transitions", "success_rate", "return", "return_std")}
+            learning_curve_figure({self.label: curve}, png_path, title=title)
+
+
+class EpisodeTracker:
+    """Per-env running return and length; `update` returns the episodes that ended in this step."""
+
+    def __init__(self, num_envs: int):
+        self.ret = np.zeros(num_envs)
+        self.len = np.zeros(num_envs, np.int64)
+        self.start = np.full(num_envs, time.monotonic())
+
+    def update(self, reward: np.ndarray, done: np.ndarray) -> list[tuple[int, float, int]]:
+        self.ret += reward
+        self.len += 1
+        out = [(int(b), float(self.ret[b]), int(self.len[b])) for b in np.flatnonzero(done)]
+        self.ret[done] = 0.0
+        self.len[done] = 0
+        return out
+
+
+# ---------------------------------------------------------------------------------------------------- SB3 adapter
+
+
+def _sb3_vec_env_base():
+    try:
+        from stable_baselines3.common.vec_env import VecEnv
+    except ImportError as exc:  # pragma: no cover
+        raise ModuleNotFoundError(TRAIN_EXTRA_HINT) from exc
+    return VecEnv
+
+
+def SB3VecEnv(venv):
+    """A stable-baselines3 `VecEnv` over a crowdzoo Gymnasium vector env `venv` (SAME_STEP autoreset).
+
+    SB3 gets `done = terminated | truncated` and, for a finished env i, `infos[i]["terminal_observation"]` (the
+    final observation, from `infos["final_obs"]`) and `infos[i]["TimeLimit.truncated"]` = truncated and not
+    terminated, so its replay buffer bootstraps at a time limit but not at a goal or a collision. Each per-env
+    info dict holds the env's scalar infos (the final ones for a finished env) and, at an episode end,
+    `"episode": {"r": return, "l": length, "t": seconds}` as SB3's Monitor would.
+    """
+    return _make_sb3_class()(venv)
+
+
+_SB3_CLASS = None
+
+
+def _make_sb3_class():
+    global _SB3_CLASS
+    if _SB3_CLASS is not None:
+        return _SB3_CLASS
+    VecEnv = _sb3_vec_env_base()
+
+    class _CrowdSB3VecEnv(VecEnv):
+        def __init__(self, venv):
+            self.venv = venv
+            self._actions = None
+            self._tracker = EpisodeTracker(venv.num_envs)
+            self._t0 = time.monotonic()
+            super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
+
+        def reset(self):
+            seed = self._seeds[0]
+            obs, _ = self.venv.reset(seed=seed)
+            self._reset_seeds()
+            self._reset_options()
+            self._tracker = EpisodeTracker(self.num_envs)
+            return np.asarray(obs, np.float32)
+
+        def step_async(self, actions):
+            self._actions = np.asarray(actions)
+
+        def step_wait(self):
+            obs, reward, terminated, truncated, infos = self.venv.step(self._actions)
+            done = np.logical_or(terminated, truncated)
+            n = self.num_envs
+            final = infos.get("final_info", {})
+            out = []
+            for i in range(n):
+                src = final if (done[i] and final) else infos
+                d = {k: v[i].item() if hasattr(v[i], "item") else v[i] for k, v in src.items()
+                     if isinstance(v, np.ndarray) and v.shape[:1] == (n,) and v.ndim == 1 and not k.startswith("_")}
+                out.append(d)
+            for b, ret, length in self._tracker.update(np.asarray(reward, np.float64), done):
+                out[b]["terminal_observation"] = np.asarray(infos["final_obs"][b], np.float32)
+                out[b]["TimeLimit.truncated"] = bool(truncated[b] and not terminated[b])
+                out[b]["episode"] = {"r": ret, "l": length, "t": round(time.monotonic() - self._t0, 6)}
+            return np.asarray(obs, np.float32), np.asarray(reward, np.float32), done, out
+
+        def close(self):
+            self.venv.close()
+
+        def get_attr(self, attr_name, indices=None):
+            idx = list(self._get_indices(indices))
+            value = None if attr_name == "render_mode" else getattr(self.venv, attr_name)
+            return [value for _ in idx]
+
+        def set_attr(self, attr_name, value, indices=None):
+            setattr(self.venv, attr_name, value)
+
+        def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
+            idx = list(self._get_indices(indices))
+            result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
+            return [result for _ in idx]
+
+        def env_is_wrapped(self, wrapper_class, indices=None):
+            return [False for _ in self._get_indices(indices)]
+
+    _SB3_CLASS = _CrowdSB3VecEnv
+    return _SB3_CLASS
+
+
+# ---------------------------------------------------------------------------------------------------- checkpoints
+
+
+def _check_meta(value, where: str = "meta") -> None:
+    if value is None or isinstance(value, (bool, int, str)):
+        return
+    if isinstance(value, float):
+        return
+    if isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            _check_meta(v, f"{where}[{i}]")
+        return
+    if isinstance(value, dict):
+        for k, v in value.items():
+            if not isinstance(k, str):
+                raise TypeError(f"{where} keys must be str, got {k!r}")
+            _check_meta(v, f"{where}[{k!r}]")
+        return
+    raise TypeError(f"{where} holds a {type(value).__name__}; checkpoint metadata must be JSON-like "
+                    "(None, bool, int, float, str, list, dict)")
+
+
+def save_checkpoint(path, state: dict, meta: dict, *, kind: str) -> Path:
+    """Write a checkpoint: `state` {name: tensor} and JSON-like `meta`, tagged with `kind` (e.g. "hicrowd").
+
+    The file is written next to its destination and renamed into place, so a crash never leaves half a file.
+    Returns the path.
+    """
+    torch = _torch()
+    path = Path(path)
+    if not isinstance(state, dict) or not all(isinstance(k, str) and torch.is_tensor(v) for k, v in state.items()):
+        raise TypeError("state must be a dict {str: torch.Tensor}")
+    _check_meta(meta)
+    payload = {
+        "format": CHECKPOINT_FORMAT,
+        "version": CHECKPOINT_VERSION,
+        "kind": str(kind),
+        "meta": dict(meta),
+        "state": {k: v.detach().cpu().contiguous().clone() for k, v in state.items()},
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    try:
+        torch.save(payload, tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def load_checkpoint(path, *, kind: str, hint: str | None = None) -> tuple[dict, dict]:
+    """Read a checkpoint written by `save_checkpoint`; returns (state {name: tensor}, meta).
+
+    Raises:
+        FileNotFoundError: no file at `path` (the message names it, plus `hint`, e.g. the command that makes it).
+        ValueError: the file is not a readable crowdzoo checkpoint (corrupt, truncated, another format) or holds
+            another kind of model; the message names the file.
+    """
+    torch = _torch()
+    path = Path(path)
+    extra = f"; {hint}" if hint else ""
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint {path} does not exist{extra}")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # zip/pickle errors differ by torch version: report them all the same way
+        raise ValueError(
+            f"checkpoint {path} is corrupt or truncated, or not a torch file ({type(exc).__name__}: {exc}){extra}"
+        ) from exc
+    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"checkpoint {path} is not a crowdzoo checkpoint (no '{CHECKPOINT_FORMAT}' header){extra}")
+    if payload.get("version") != CHECKPOINT_VERSION:
+        raise ValueError(f"checkpoint {path} has format version {payload.get('version')!r}; this crowdzoo reads "
+                         f"version {CHECKPOINT_VERSION}{extra}")
+    if payload.get("kind") != kind:
+        raise ValueError(f"checkpoint {path} holds a {payload.get('kind')!r} model, expected {kind!r}{extra}")
+    state, meta = payload.get("state"), payload.get("meta")
+    if not isinstance(state, dict) or not isinstance(meta, dict) or not all(torch.is_tensor(v) for v in state.values()):
+        raise ValueError(f"checkpoint {path} is malformed (state or meta missing){extra}")
+    return state, meta
+

@@ -1,0 +1,427 @@
+"""Train HiCrowd's follow-point policy: SAC (stable-baselines3, the paper's) or PPO (rsl-rl-lib 5).
+
+    crowdzoo train hicrowd --algo sac|ppo --dataset synthetic|eth_ucy --setting offline|online
+        [--lambda-f X] [--transitions N] [--seed S] [--num-envs B] [--out DIR] [--eval-episodes E]
+
+A transition is one high-level decision (`crowdzoo.envs.hicrowd.HiCrowdDecisionEnv`: a follow point, then 10
+MPC control steps). SAC uses HiCrowd's settings (`SACConfig`: γ 0.99, batch 256, learning rates 3e-4 actor,
+1e-3 critic, 1e-3 entropy temperature, 100k transitions) and one gradient step per transition. The episodes
+come from the *train* split; E evenly spaced episodes of it are held out for the learning curve (success rate
+and return of the deterministic policy, measured every transitions/10 and at the end), never the test set.
+
+The run folder (`--out`, default runs/hicrowd/<dataset>_<setting>_<algo>_seed<S>) receives:
+    policy.pt      the actor (plain tensors + metadata; what `crowdzoo eval --policy hicrowd --checkpoint` reads)
+    curve.json     the learning curve;  curve.png its figure
+    train.json     settings, wall time and transitions per second
+    tb/            TensorBoard logs (held-out curve, training episodes, losses)
+Copy policy.pt to policies/hicrowd/<dataset>_<setting>.pt to make it the default of `--policy hicrowd`.
+
+Deterministic by seed on one torch thread (the default; `torch.set_num_threads(1)`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from crowdzoo.config import DEFAULT, Config
+from crowdzoo.envs.hicrowd import SETTINGS, make_hicrowd_env
+from crowdzoo.policies.hicrowd import CHECKPOINT_KIND, actor_follow_points, actor_state, build_actor
+from crowdzoo.train import common
+
+ALGOS = ("sac", "ppo")
+
+
+@dataclass
+class HiCrowdTrainOptions:
+    """Everything a HiCrowd training run depends on (the CLI fills the first block; tests shrink the rest)."""
+
+    algo: str = "sac"
+    """"sac" (stable-baselines3, the paper's) or "ppo" (rsl-rl-lib 5)."""
+    dataset: str = "synthetic"
+    setting: str = "online"
+    """"online" (ORCA pedestrians) or "offline" (replayed tracks)."""
+    lambda_follow: float | None = None
+    """λ_f; default `RewardConfig.lambda_follow`."""
+    transitions: int | None = None
+    """Training transitions (decisions); default `SACConfig.transitions` (100k)."""
+    seed: int = 0
+    num_envs: int | None = None
+    """Envs stepped together; default 4 (SAC) or 16 (PPO)."""
+    out: str | None = None
+    eval_episodes: int = 50
+    """Held-out train-split episodes per learning-curve point."""
+    eval_points: int = 10
+    """Learning-curve points after the initial one (every transitions / eval_points)."""
+    data_dir: str | None = None
+    backend: str = "kinematic"
+    quiet: bool = False
+    config: Config = DEFAULT
+
+    hidden: tuple[int, ...] = (256, 256)
+    """Hidden layers of the actor and the critic(s)."""
+    batch_size: int | None = None
+    """SAC minibatch; default `SACConfig.batch_size` (256)."""
+    learning_starts: int | None = None
+    """SAC: random-action transitions before learning; default min(1000, transitions // 10)."""
+    buffer_size: int | None = None
+    """SAC replay capacity; default the number of transitions."""
+    ppo_steps_per_env: int = 32
+    """PPO: decisions per env per rollout."""
+    ppo_epochs: int = 5
+    ppo_minibatches: int = 4
+    ppo_learning_rate: float = 3e-4
+    ppo_entropy_coef: float = 0.005
+    ppo_init_std: float = 1.0
+    """PPO: initial std (m) of the Gaussian follow point."""
+    mpc_options: dict = field(default_factory=dict)
+    """Passed to `SamplingMPC` in training, and recorded in the checkpoint for deployment."""
+    torch_threads: int = 1
+
+    def resolved(self) -> "HiCrowdTrainOptions":
+        if self.algo not in ALGOS:
+            raise ValueError(f"unknown algo {self.algo!r}; valid algos are {list(ALGOS)}")
+        if self.setting not in SETTINGS:
+            raise ValueError(f"unknown setting {self.setting!r}; valid settings are {sorted(SETTINGS)}")
+        o = HiCrowdTrainOptions(**{k: getattr(self, k) for k in self.__dataclass_fields__})
+        cfg = o.config
+        if o.lambda_follow is not None:
+            cfg = cfg.replace(reward=cfg.reward.replace(lambda_follow=float(o.lambda_follow)))
+        o.config = cfg
+        o.lambda_follow = cfg.reward.lambda_follow
+        o.transitions = int(o.transitions if o.transitions is not None else cfg.sac.transitions)
+        if o.transitions < 1:
+            raise ValueError(f"transitions must be ≥ 1, got {o.transitions}")
+        o.num_envs = int(o.num_envs or (4 if o.algo == "sac" else 16))
+        if o.num_envs < 1:
+            raise ValueError(f"num_envs must be ≥ 1, got {o.num_envs}")
+        if o.eval_episodes < 1 or o.eval_points < 1:
+            raise ValueError("eval_episodes and eval_points must be ≥ 1")
+        o.batch_size = int(o.batch_size or cfg.sac.batch_size)
+        o.learning_starts = int(o.learning_starts if o.learning_starts is not None
+                                else min(1000, o.transitions // 10))
+        o.buffer_size = int(o.buffer_size or max(o.transitions, 1))
+        o.out = o.out or f"runs/hicrowd/{o.dataset}_{o.setting}_{o.algo}_seed{o.seed}"
+        return o
+
+
+# ---------------------------------------------------------------------------------------------------- envs
+
+
+def _envs(o: HiCrowdTrainOptions):
+    """(training env on the train split minus the held-out slice, held-out env with one env per episode,
+    the training episodes)."""
+    from crowdzoo.scenarios import get_episodes
+
+    episodes = get_episodes(o.dataset, "train", data_dir=o.data_dir, config=o.config)
+    train_eps, held_out = common.split_heldout(episodes, o.eval_episodes)
+    kw = dict(setting=o.setting, mpc_options=o.mpc_options, config=o.config, backend=o.backend,
+              max_humans_observed=o.config.world.max_humans_observed)
+    env = make_hicrowd_env(o.num_envs, episodes=train_eps, **kw)
+    return env, make_hicrowd_env(len(held_out), episodes=held_out, **kw), train_eps
+
+
+def _actor_spec(o: HiCrowdTrainOptions, env, output: str, activation: str) -> dict:
+    return {"obs_dim": int(env.single_observation_space.shape[0]), "hidden": [int(h) for h in o.hidden],
+            "activation": activation, "output": output, "bound": float(env.follow_bound)}
+
+
+def _meta(o: HiCrowdTrainOptions, spec: dict, transitions: int, wall: float) -> dict:
+    from crowdzoo import __version__
+
+    return {
+        "method": "hicrowd", "algo": o.algo, "dataset": o.dataset, "setting": o.setting,
+        "lambda_follow": float(o.lambda_follow), "transitions": int(transitions), "seed": int(o.seed),
+        "num_envs": int(o.num_envs), "wall_time_s": float(wall), "actor_spec": spec,
+        "mpc_options": dict(o.mpc_options), "max_humans_observed": int(o.config.world.max_humans_observed),
+        "crowdzoo_version": __version__,
+    }
+
+
+class _Run:
+    """Bookkeeping shared by both algorithms: progress bar, TensorBoard, learning curve, timings."""
+
+    def __init__(self, o: HiCrowdTrainOptions, eval_env):
+        self.o = o
+        self.out = Path(o.out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.writer = common.tensorboard_writer(self.out / "tb")
+        label = f"{o.algo.upper()} λ_f={o.lambda_follow:g}"
+        self.curve = common.LearningCurve(label, self.writer)
+        self.eval_env = eval_env
+        self.bar = common.progress_bar(o.transitions, f"hicrowd {o.algo} {o.dataset}/{o.setting}", disable=o.quiet)
+        self.t0 = time.perf_counter()
+        self.eval_time = 0.0
+        self.every = max(1, math.ceil(o.transitions / o.eval_points))
+        self.next_eval = 0
+        self.train_episodes = 0
+
+    def maybe_eval(self, transitions: int, net, spec, force: bool = False) -> None:
+        if not force and transitions < self.next_eval:
+            return
+        t = time.perf_counter()
+        res = common.evaluate_heldout(self.eval_env, lambda obs: actor_follow_points(net, spec, obs))
+        self.eval_time += time.perf_counter() - t
+        self.curve.add(transitions, res, wall_time=time.perf_counter() - self.t0)
+        self.bar.set_postfix(SR=f"{res['success_rate']:.2f}", ret=f"{res['return']:.2f}")
+        while self.next_eval <= transitions:
+            self.next_eval += self.every
+
+    def log_episodes(self, transitions: int, episodes: list, infos: dict) -> None:
+        final = infos.get("final_info", infos)
+        for b, ret, length in episodes:
+            self.train_episodes += 1
+            self.writer.add_scalar("train/episode_return", ret, transitions)
+            self.writer.add_scalar("train/episode_decisions", length, transitions)
+            self.writer.add_scalar("train/success", float(final["goal"][b]), transitions)
+            self.writer.add_scalar("train/collision", float(final["collision"][b]), transitions)
+
+    def finish(self, net, spec, transitions: int) -> dict:
+        self.maybe_eval(transitions, net, spec, force=not self.curve.points or self.curve.points[-1]["transitions"] != transitions)
+        self.bar.close()
+        wall = time.perf_counter() - self.t0
+        o = self.o
+        path = common.save_checkpoint(self.out / "policy.pt", actor_state(net), _meta(o, spec, transitions, wall),
+                                      kind=CHECKPOINT_KIND)
+        title = f"HiCrowd {o.algo.upper()}, {o.dataset} {o.setting}: held-out train episodes ({o.eval_episodes})"
+        self.curve.save(self.out / "curve.json", self.out / "curve.png", title=title)
+        summary = {
+            "options": {k: v for k, v in asdict(o).items() if k != "config"},
+            "transitions": int(transitions),
+            "wall_time_s": wall,
+            "eval_time_s": self.eval_time,
+            "transitions_per_s": transitions / max(wall - self.eval_time, 1e-9),
+            "train_episodes": self.train_episodes,
+            "final": self.curve.points[-1],
+            "checkpoint": str(path),
+        }
+        (self.out / "train.json").write_text(json.dumps(summary, indent=1, default=str))
+        self.writer.close()
+        return summary
+
+
+# ---------------------------------------------------------------------------------------------------- SAC
+
+
+def _sac_class():
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.utils import update_learning_rate
+
+    class HiCrowdSAC(SAC):
+        """SB3's SAC with one learning rate per optimizer (actor, critic, entropy temperature), as HiCrowd.
+
+        SB3 sets every optimizer to its single `learning_rate` schedule at each update; here each optimizer keeps
+        the rate given in `set_learning_rates`.
+        """
+
+        optimizer_lrs: dict
+
+        def set_learning_rates(self, actor: float, critic: float, entropy: float) -> None:
+            self.optimizer_lrs = {id(self.actor.optimizer): float(actor), id(self.critic.optimizer): float(critic)}
+            if self.ent_coef_optimizer is not None:
+                self.optimizer_lrs[id(self.ent_coef_optimizer)] = float(entropy)
+            for opt in self._optimizers():
+                update_learning_rate(opt, self.optimizer_lrs[id(opt)])
+
+        def _optimizers(self) -> list:
+            opts = [self.actor.optimizer, self.critic.optimizer]
+            return opts + ([self.ent_coef_optimizer] if self.ent_coef_optimizer is not None else [])
+
+        def _update_learning_rate(self, optimizers) -> None:
+            lrs = getattr(self, "optimizer_lrs", {})
+            for opt in optimizers if isinstance(optimizers, list) else [optimizers]:
+                if id(opt) in lrs:
+                    update_learning_rate(opt, lrs[id(opt)])
+                else:
+                    update_learning_rate(opt, self.lr_schedule(self._current_progress_remaining))
+            self.logger.record("train/learning_rate", lrs.get(id(self.actor.optimizer), 0.0))
+
+    return HiCrowdSAC
+
+
+def make_sac(o: HiCrowdTrainOptions, env):
+    """The SB3 SAC model of options `o` (resolved) on HiCrowd decision env `env`, learning rates per optimizer."""
+    sac = o.config.sac
+    vec = common.SB3VecEnv(env)
+    model = _sac_class()(
+        "MlpPolicy", vec,
+        learning_rate=sac.lr_actor, gamma=sac.gamma, batch_size=o.batch_size, buffer_size=o.buffer_size,
+        learning_starts=o.learning_starts, train_freq=1, gradient_steps=o.num_envs,
+        policy_kwargs={"net_arch": list(o.hidden)}, seed=o.seed, device="cpu", verbose=0,
+    )
+    model.set_learning_rates(sac.lr_actor, sac.lr_critic, sac.lr_entropy)
+    return model
+
+
+def sac_actor(model, spec: dict):
+    """The deterministic SAC actor as a `build_actor` network: tanh(μ(latent_π(obs))) · r_obs."""
+    a = model.actor
+    linears = [m for m in a.latent_pi if hasattr(m, "weight")] + [a.mu]
+    net = build_actor(spec)
+    own = [m for m in net if hasattr(m, "weight")]
+    if len(own) != len(linears):
+        raise ValueError(f"SAC actor has {len(linears)} linear layers, the spec {len(own)}")
+    import torch
+
+    with torch.no_grad():
+        for dst, src in zip(own, linears):
+            dst.weight.copy_(src.weight)
+            dst.bias.copy_(src.bias)
+    return net
+
+
+def train_sac(o: HiCrowdTrainOptions) -> dict:
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    env, eval_env, _ = _envs(o)
+    model = make_sac(o, env)
+    spec = _actor_spec(o, env, "tanh", "relu")
+    lo, hi = env.single_action_space.low, env.single_action_space.high
+    if not (np.allclose(lo, -spec["bound"]) and np.allclose(hi, spec["bound"])):
+        raise ValueError("the follow-point box must be symmetric for the tanh actor")
+    run = _Run(o, eval_env)
+
+    class Callback(BaseCallback):
+        def _on_training_start(self) -> None:
+            run.maybe_eval(0, sac_actor(model, spec), spec, force=True)
+
+        def _on_step(self) -> bool:
+            n = int(self.num_timesteps)
+            run.bar.update(n - run.bar.n)
+            infos = self.locals["infos"]
+            dones = self.locals["dones"]
+            eps = [(b, infos[b]["episode"]["r"], infos[b]["episode"]["l"]) for b in np.flatnonzero(dones)]
+            for b, ret, length in eps:
+                run.train_episodes += 1
+                run.writer.add_scalar("train/episode_return", ret, n)
+                run.writer.add_scalar("train/success", float(infos[b].get("goal", 0)), n)
+                run.writer.add_scalar("train/collision", float(infos[b].get("collision", 0)), n)
+            if n >= run.next_eval and n < o.transitions:
+                run.maybe_eval(n, sac_actor(model, spec), spec)
+            return True
+
+    model.learn(total_timesteps=o.transitions, callback=Callback(), progress_bar=False)
+    return run.finish(sac_actor(model, spec), spec, int(model.num_timesteps))
+
+
+# ---------------------------------------------------------------------------------------------------- PPO
+
+
+def ppo_config(o: HiCrowdTrainOptions) -> dict:
+    """The rsl-rl 5 `OnPolicyRunner` configuration of options `o` (resolved)."""
+    return {
+        "num_steps_per_env": int(o.ppo_steps_per_env),
+        "save_interval": 10**9,
+        "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
+        "check_for_nan": True,
+        "algorithm": {
+            "class_name": "PPO", "num_learning_epochs": int(o.ppo_epochs), "num_mini_batches": int(o.ppo_minibatches),
+            "clip_param": 0.2, "gamma": float(o.config.sac.gamma), "lam": 0.95, "value_loss_coef": 1.0,
+            "entropy_coef": float(o.ppo_entropy_coef), "learning_rate": float(o.ppo_learning_rate),
+            "max_grad_norm": 1.0, "schedule": "adaptive", "desired_kl": 0.01,
+        },
+        "actor": {
+            "class_name": "MLPModel", "hidden_dims": list(o.hidden), "activation": "elu", "obs_normalization": False,
+            "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": float(o.ppo_init_std)},
+        },
+        "critic": {"class_name": "MLPModel", "hidden_dims": list(o.hidden), "activation": "elu",
+                   "obs_normalization": False},
+    }
+
+
+def ppo_actor(runner, spec: dict):
+    """The PPO actor's mean (rsl-rl `MLPModel.mlp`) as a `build_actor` network (clipped to the square)."""
+    mlp = runner.alg.get_policy().mlp
+    state = {f"net.{k}": v for k, v in mlp.state_dict().items()}
+    return build_actor(spec, state)
+
+
+def train_ppo(o: HiCrowdTrainOptions) -> dict:
+    from rsl_rl.runners import OnPolicyRunner
+
+    from crowdzoo.envs.rsl_rl import RslRlVecEnv
+
+    env, eval_env, train_eps = _envs(o)
+    spec = _actor_spec(o, env, "clip", "elu")
+    longest = max(train_eps[i].max_steps for i in range(min(len(train_eps), 64)))  # a sample suffices
+    venv = RslRlVecEnv(env, max_episode_length=math.ceil(longest / o.config.mpc.steps_per_decision))
+    venv.seed(o.seed)
+    with contextlib.redirect_stdout(io.StringIO()):
+        runner = OnPolicyRunner(venv, ppo_config(o), log_dir=None, device="cpu")
+    run = _Run(o, eval_env)
+    losses: dict = {}
+    update = runner.alg.update
+
+    def logged_update():
+        d = update()
+        losses.clear()
+        losses.update(d)
+        return d
+
+    runner.alg.update = logged_update
+    tracker = common.EpisodeTracker(env.num_envs)
+    env_step = env.step
+
+    def recorded_step(actions):  # training-episode statistics for TensorBoard
+        out = env_step(actions)
+        run.log_episodes(run.bar.n, tracker.update(out[1], out[2] | out[3]), out[4])
+        return out
+
+    env.step = recorded_step
+    per_iter = o.ppo_steps_per_env * env.num_envs
+    iters = max(1, math.ceil(o.transitions / per_iter))
+    run.maybe_eval(0, ppo_actor(runner, spec), spec, force=True)
+    done = 0
+    for _ in range(iters):
+        runner.learn(1)
+        done += per_iter
+        run.bar.update(min(done, o.transitions) - run.bar.n)
+        for k, v in losses.items():
+            run.writer.add_scalar(f"loss/{k}", v, done)
+        run.writer.add_scalar("policy/action_std", float(runner.alg.get_policy().output_std.detach().mean()), done)
+        if done < o.transitions:
+            run.maybe_eval(done, ppo_actor(runner, spec), spec)
+    return run.finish(ppo_actor(runner, spec), spec, done)
+
+
+# ---------------------------------------------------------------------------------------------------- entry
+
+
+def train(o: HiCrowdTrainOptions) -> dict:
+    """Run one training (options resolved here) and return its summary (train.json's content)."""
+    o = o.resolved()
+    common.torch_threads(o.torch_threads)
+    common.seed_everything(o.seed)
+    return train_sac(o) if o.algo == "sac" else train_ppo(o)
+
+
+def options_from_args(args) -> HiCrowdTrainOptions:
+    """`crowdzoo train hicrowd` arguments -> options (None = the default)."""
+    o = HiCrowdTrainOptions(
+        algo=args.algo or "sac", dataset=args.dataset, setting=args.setting, lambda_follow=args.lambda_f,
+        transitions=args.transitions, seed=int(args.seed or 0), num_envs=args.num_envs, out=args.out,
+        data_dir=getattr(args, "data_dir", None), backend=getattr(args, "backend", None) or "kinematic",
+        quiet=bool(getattr(args, "quiet", False)),
+    )
+    if getattr(args, "eval_episodes", None) is not None:
+        o.eval_episodes = int(args.eval_episodes)
+    return o
+
+
+def main(args) -> int:
+    summary = train(options_from_args(args))
+    final = summary["final"]
+    print(f"hicrowd {summary['options']['algo']}: {summary['transitions']} transitions in "
+          f"{summary['wall_time_s']:.0f} s ({summary['transitions_per_s']:.1f}/s without evaluation); held-out "
+          f"success {final['success_rate']:.2f}, return {final['return']:.2f}")
+    print(f"wrote {summary['checkpoint']} (+ curve.png, curve.json, train.json, tb/ in {Path(summary['checkpoint']).parent})")
+    o = summary["options"]
+    print(f"to make it the default: cp {summary['checkpoint']} policies/hicrowd/{o['dataset']}_{o['setting']}.pt")
+    return 0

@@ -1,0 +1,182 @@
+"""HiCrowd training: SAC (stable-baselines3) and PPO (rsl-rl) smoke runs, the SB3 adapter, checkpoints."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("rsl_rl")
+
+from crowdzoo.config import DEFAULT  # noqa: E402
+from crowdzoo.envs.hicrowd import make_hicrowd_env  # noqa: E402
+from crowdzoo.policies.hicrowd import HiCrowdPolicy, actor_follow_points  # noqa: E402
+from crowdzoo.scenarios.episode import Episode  # noqa: E402
+from crowdzoo.train import common  # noqa: E402
+from crowdzoo.train.hicrowd import (  # noqa: E402
+    HiCrowdTrainOptions, _actor_spec, make_sac, ppo_actor, ppo_config, sac_actor, train,
+)
+
+TINY = dict(transitions=96, num_envs=4, eval_episodes=2, eval_points=2, hidden=(16, 16), batch_size=16,
+            learning_starts=24, quiet=True, ppo_steps_per_env=8, ppo_minibatches=2, ppo_epochs=2)
+
+
+def empty_episode(goal=(20.0, 0.0), limit=1.5, pedestrian=False):
+    T = int(round(limit / 0.1)) + 1
+    N = 1 if pedestrian else 0
+    pos = np.zeros((T, N, 2))
+    vel = np.zeros((T, N, 2))
+    if pedestrian:  # overtakes the robot from behind at 5 m/s: a certain collision
+        pos[:, 0, 0] = -1.0 + 5.0 * 0.1 * np.arange(T)
+        vel[:, 0, 0] = 5.0
+    return Episode(
+        name="e", dataset="test", scene="test", seed=0, dt=0.1, robot_start=np.zeros(2),
+        robot_goal=np.array(goal, float), robot_heading=0.0, time_limit=limit, human_positions=pos,
+        human_velocities=vel, human_active=np.ones((T, N), bool), human_goals=pos[-1], human_pref_speed=np.full(N, 5.0),
+    )
+
+
+# ------------------------------------------------------------------------------------------------ config
+def test_default_sac_carries_the_papers_settings():
+    sac = DEFAULT.sac
+    assert (sac.gamma, sac.batch_size, sac.lr_actor, sac.lr_critic, sac.lr_entropy, sac.transitions) == (
+        0.99, 256, 3e-4, 1e-3, 1e-3, 100_000)
+    o = HiCrowdTrainOptions().resolved()
+    assert o.transitions == sac.transitions and o.batch_size == sac.batch_size
+    o = HiCrowdTrainOptions(transitions=64, num_envs=2, eval_episodes=2, learning_starts=8, batch_size=8,
+                            hidden=(8,), quiet=True).resolved()
+    env = make_hicrowd_env(2, setting="online", episodes=[empty_episode(limit=30.0)])
+    model = make_sac(o, env)
+    assert model.gamma == sac.gamma and model.batch_size == 8
+
+    def lrs():
+        return (model.actor.optimizer.param_groups[0]["lr"], model.critic.optimizer.param_groups[0]["lr"],
+                model.ent_coef_optimizer.param_groups[0]["lr"])
+
+    assert lrs() == (sac.lr_actor, sac.lr_critic, sac.lr_entropy)
+    model.learn(total_timesteps=24)  # SB3 would reset every optimizer to one rate at each update
+    assert lrs() == (sac.lr_actor, sac.lr_critic, sac.lr_entropy)
+    # the exported actor is SB3's deterministic action
+    spec = _actor_spec(o, env, "tanh", "relu")
+    obs = np.random.default_rng(0).normal(size=(5, spec["obs_dim"])).astype(np.float32)
+    want, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_allclose(actor_follow_points(sac_actor(model, spec), spec, obs), want, atol=1e-5)
+
+
+# ------------------------------------------------------------------------------------------------ SB3 adapter
+def test_sb3_adapter_separates_truncation_from_termination():
+    env = make_hicrowd_env(2, setting="offline", episodes=[empty_episode(), empty_episode(pedestrian=True)])
+    vec = common.SB3VecEnv(env)
+    vec.seed(0)
+    vec.reset()
+    env.reset(options={"episodes": [0, 1]})  # env 0: runs into its time limit; env 1: is run over
+    seen = {}
+    for _ in range(3):
+        obs, rew, done, infos = vec.step(np.array([[0.0, 3.0], [3.0, 0.0]], np.float32))
+        assert obs.dtype == np.float32 and obs.shape == (2, env.single_observation_space.shape[0])
+        for i in np.flatnonzero(done):
+            seen.setdefault(int(i), infos[i])
+    assert set(seen) == {0, 1}
+    assert seen[0]["TimeLimit.truncated"] is True and seen[0]["timeout"]
+    assert seen[1]["TimeLimit.truncated"] is False and seen[1]["collision"]
+    for i in (0, 1):
+        assert seen[i]["terminal_observation"].shape == obs.shape[1:]
+        assert "r" in seen[i]["episode"] and seen[i]["episode"]["l"] >= 1
+    assert seen[1]["episode"]["r"] < DEFAULT.reward.collision_penalty + 1
+
+
+# ------------------------------------------------------------------------------------------------ smoke runs
+@pytest.mark.parametrize("algo", ["sac", "ppo"])
+def test_training_smoke_saves_a_loadable_policy(algo, tmp_path):
+    summary = train(HiCrowdTrainOptions(algo=algo, out=str(tmp_path / algo), seed=3, **TINY))
+    out = tmp_path / algo
+    assert summary["transitions"] >= TINY["transitions"]
+    for name in ("policy.pt", "curve.json", "curve.png", "train.json"):
+        assert (out / name).is_file(), name
+    assert any((out / "tb").iterdir())
+    curve = json.loads((out / "curve.json").read_text())
+    assert curve["transitions"][0] == 0 and curve["transitions"][-1] == summary["transitions"]
+    assert all(0.0 <= x <= 1.0 for x in curve["success_rate"]) and len(curve["return"]) == len(curve["transitions"])
+    assert (out / "policy.pt").stat().st_size < 5_000_000
+    pol = HiCrowdPolicy(checkpoint=out / "policy.pt")
+    assert pol.meta["algo"] == algo and pol.meta["transitions"] == summary["transitions"]
+    obs = make_hicrowd_env(3, setting="online").reset(seed=0)[0]
+    a = pol.act(obs)
+    assert a.shape == (3, 2) and np.all(np.isfinite(a))
+    assert np.all(np.abs(pol.follow_points(obs)) <= DEFAULT.world.observation_radius)
+
+
+def test_ppo_exported_actor_is_the_runner_mean(tmp_path):
+    from rsl_rl.runners import OnPolicyRunner
+
+    from crowdzoo.envs.rsl_rl import RslRlVecEnv
+
+    o = HiCrowdTrainOptions(algo="ppo", **TINY).resolved()
+    env = make_hicrowd_env(2, setting="online", episodes=[empty_episode(limit=30.0)])
+    venv = RslRlVecEnv(env)
+    runner = OnPolicyRunner(venv, ppo_config(o), log_dir=None, device="cpu")
+    spec = _actor_spec(o, env, "clip", "elu")
+    obs = venv.get_observations()
+    with torch.inference_mode():
+        mean = runner.get_inference_policy()(obs).numpy()
+    got = actor_follow_points(ppo_actor(runner, spec), spec, obs["policy"].numpy())
+    np.testing.assert_allclose(got, np.clip(mean, -spec["bound"], spec["bound"]), atol=1e-5)
+
+
+def test_training_is_deterministic_by_seed(tmp_path):
+    kw = {**TINY, "transitions": 48, "eval_points": 1}
+    a = train(HiCrowdTrainOptions(out=str(tmp_path / "a"), seed=5, **kw))
+    b = train(HiCrowdTrainOptions(out=str(tmp_path / "b"), seed=5, **kw))
+    sa, _ = common.load_checkpoint(tmp_path / "a" / "policy.pt", kind="hicrowd")
+    sb, _ = common.load_checkpoint(tmp_path / "b" / "policy.pt", kind="hicrowd")
+    assert sa.keys() == sb.keys()
+    for k in sa:
+        assert torch.equal(sa[k], sb[k]), k
+    assert a["final"]["return"] == b["final"]["return"]
+
+
+def test_cli_train_runs(tmp_path, capsys):
+    from crowdzoo.cli import main
+
+    rc = main(["train", "hicrowd", "--algo", "sac", "--transitions", "24", "--num-envs", "2", "--eval-episodes",
+               "1", "--out", str(tmp_path / "cli"), "--quiet", "--setting", "offline"])
+    assert rc == 0
+    assert (tmp_path / "cli" / "policy.pt").is_file()
+    assert "policies/hicrowd/synthetic_offline.pt" in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------------------------------------ checkpoints
+def test_checkpoint_errors_name_the_file(tmp_path):
+    state = {"w": torch.arange(6.0).reshape(2, 3)}
+    path = common.save_checkpoint(tmp_path / "ok.pt", state, {"a": [1, 2.5, "x", None]}, kind="hicrowd")
+    s, meta = common.load_checkpoint(path, kind="hicrowd")
+    assert torch.equal(s["w"], state["w"]) and meta == {"a": [1, 2.5, "x", None]}
+    with pytest.raises(ValueError, match=r"ok\.pt.*'hicrowd'.*'sarl'"):
+        common.load_checkpoint(path, kind="sarl")
+    raw = path.read_bytes()
+    (tmp_path / "trunc.pt").write_bytes(raw[: len(raw) // 2])
+    with pytest.raises(ValueError, match=r"trunc\.pt is corrupt or truncated"):
+        common.load_checkpoint(tmp_path / "trunc.pt", kind="hicrowd")
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint at all")
+    with pytest.raises(ValueError, match=r"junk\.pt"):
+        HiCrowdPolicy(checkpoint=tmp_path / "junk.pt")
+    torch.save({"w": torch.zeros(2)}, tmp_path / "other.pt")  # a torch file, not ours
+    with pytest.raises(ValueError, match=r"other\.pt is not a crowdzoo checkpoint"):
+        common.load_checkpoint(tmp_path / "other.pt", kind="hicrowd")
+    with pytest.raises(FileNotFoundError, match=r"missing\.pt"):
+        common.load_checkpoint(tmp_path / "missing.pt", kind="hicrowd", hint="train it")
+    with pytest.raises(TypeError, match="JSON-like"):
+        common.save_checkpoint(tmp_path / "x.pt", state, {"a": object()}, kind="hicrowd")
+    assert not (tmp_path / "x.pt").exists()
+
+
+def test_heldout_split_never_overlaps():
+    eps = list(range(10))
+    tr, ho = common.split_heldout(eps, 3)
+    assert list(ho) == [1, 5, 8] and ho[-1] == 8  # evenly spaced: every part of an ordered set is represented
+    assert sorted(list(tr) + list(ho)) == eps and len(tr) == 7
+    with pytest.raises(ValueError):
+        common.split_heldout(eps, 10)
