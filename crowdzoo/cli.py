@@ -131,17 +131,9 @@ TRAINERS = {
 
 
 def cmd_train(args) -> int:
-    import importlib
+    from crowdzoo._optional import import_train_module
 
-    try:
-        mod = importlib.import_module(TRAINERS[args.method])
-    except ModuleNotFoundError as exc:
-        if exc.name in ("torch", "stable_baselines3", "rsl_rl", "tensordict"):
-            raise ModuleNotFoundError(
-                f'training needs the train extra ({exc.name} is missing): pip install "crowdzoo[train]"'
-            ) from exc
-        raise
-    return int(mod.main(args) or 0)
+    return int(import_train_module(TRAINERS[args.method], "training").main(args) or 0)
 
 
 def _extra_commands():

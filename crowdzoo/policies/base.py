@@ -52,16 +52,9 @@ def policy_names() -> list[str]:
 def make_policy(name: str, **kwargs) -> RobotPolicy:
     """The robot policy registered as `name`; keyword arguments go to its factory."""
     if name not in _REGISTRY and name in BUILTIN:
-        import importlib
+        from crowdzoo._optional import import_train_module
 
-        try:
-            importlib.import_module(BUILTIN[name])
-        except ModuleNotFoundError as exc:
-            if exc.name in ("torch", "stable_baselines3", "rsl_rl", "tensordict"):
-                raise ModuleNotFoundError(
-                    f'policy {name!r} needs the train extra ({exc.name} is missing): pip install "crowdzoo[train]"'
-                ) from exc
-            raise
+        import_train_module(BUILTIN[name], f"policy {name!r}")
     if name not in _REGISTRY:
         raise ValueError(f"unknown policy {name!r}; valid policies are {policy_names()}")
     return _REGISTRY[name](**kwargs)

@@ -410,3 +410,48 @@ def load_checkpoint(path, *, kind: str, hint: str | None = None) -> tuple[dict, 
         raise ValueError(f"checkpoint {path} is malformed (state or meta missing){extra}")
     return state, meta
 
+
+
+def arg(args, name: str, default):
+    """`args.name`, or `default` where the command line left it out (None)."""
+    v = getattr(args, name, None)
+    return default if v is None else v
+
+
+def split_train(dataset: str, data_dir, eval_episodes: int, config=None):
+    """(training episodes, held-out episodes): the train split minus its last `eval_episodes`."""
+    from crowdzoo.config import DEFAULT
+    from crowdzoo.scenarios import get_episodes
+
+    eps = get_episodes(dataset, "train", data_dir=data_dir, config=config or DEFAULT)
+    return split_heldout(eps, max(1, min(int(eval_episodes), len(eps) // 2)))
+
+
+class RunSetup:
+    """What every `crowdzoo train METHOD` run reads off its arguments, checked once.
+
+    Attributes: dataset, setting, transitions, seed, num_envs, log (print or no-op with --quiet), stem (output
+    path without suffix: `<out>/<dataset>_<setting>`), train and heldout (episode views of the train split).
+    """
+
+    def __init__(self, args, method: str, *, settings, default_transitions: int, default_num_envs: int,
+                 default_eval_episodes: int, config=None):
+        from crowdzoo.paths import policies_dir
+
+        self.dataset, self.setting = args.dataset, args.setting
+        if self.setting not in settings:
+            raise ValueError(f"setting must be one of {list(settings)}, got {self.setting!r}")
+        if getattr(args, "backend", "kinematic") not in (None, "kinematic"):
+            raise ValueError(f"{method} trains in the kinematic world only (--backend kinematic)")
+        self.transitions = int(arg(args, "transitions", default_transitions))
+        if self.transitions < 1:
+            raise ValueError(f"--transitions must be positive, got {self.transitions}")
+        self.seed = int(arg(args, "seed", 0))
+        self.num_envs = int(arg(args, "num_envs", default_num_envs))
+        quiet = bool(getattr(args, "quiet", False))
+        self.log = (lambda *a, **k: None) if quiet else (lambda *a, **k: print(*a, **k, flush=True))
+        out = Path(arg(args, "out", policies_dir() / method))
+        out.mkdir(parents=True, exist_ok=True)
+        self.stem = out / f"{self.dataset}_{self.setting}"
+        self.train, self.heldout = split_train(self.dataset, getattr(args, "data_dir", None),
+                                               arg(args, "eval_episodes", default_eval_episodes), config)

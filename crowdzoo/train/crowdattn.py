@@ -25,7 +25,6 @@ import contextlib
 import io
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -43,7 +42,8 @@ from crowdzoo.policies.crowdattn import (
     velocity_to_control,
 )
 from crowdzoo.policies.sarl import save_checkpoint
-from crowdzoo.train.sarl import SELECTION, SETTINGS, arg, heldout_eval, score, split_train, write_curve
+from crowdzoo.train.common import RunSetup
+from crowdzoo.train.sarl import SELECTION, SETTINGS, heldout_eval, score, write_curve
 
 DEFAULT_TRANSITIONS = 100_000
 """PPO transitions when `--transitions` is not given (the paper trains 5×10^5 per dataset × setting here)."""
@@ -200,28 +200,13 @@ def main(args) -> int:
     torch.set_num_threads(1)
     config = DEFAULT
     cfg = CrowdAttnConfig()
-    dataset, setting = args.dataset, args.setting
-    if setting not in SETTINGS:
-        raise ValueError(f"setting must be one of {list(SETTINGS)}, got {setting!r}")
-    if getattr(args, "backend", "kinematic") not in (None, "kinematic"):
-        raise ValueError("CrowdAttn trains in the kinematic world only (--backend kinematic)")
-    transitions = int(arg(args, "transitions", DEFAULT_TRANSITIONS))
-    if transitions < 1:
-        raise ValueError(f"--transitions must be positive, got {transitions}")
-    seed = int(arg(args, "seed", 0))
-    B = int(arg(args, "num_envs", DEFAULT_NUM_ENVS))
-    quiet = bool(getattr(args, "quiet", False))
-    log = (lambda *a, **k: None) if quiet else (lambda *a, **k: print(*a, **k, flush=True))
-    from crowdzoo.paths import policies_dir
-
-    out = Path(arg(args, "out", policies_dir() / "crowdattn"))
-    out.mkdir(parents=True, exist_ok=True)
-    stem = out / f"{dataset}_{setting}"
+    run = RunSetup(args, "crowdattn", settings=SETTINGS, default_transitions=DEFAULT_TRANSITIONS,
+                   default_num_envs=DEFAULT_NUM_ENVS, default_eval_episodes=DEFAULT_EVAL_EPISODES, config=config)
+    dataset, setting, transitions, seed, B = run.dataset, run.setting, run.transitions, run.seed, run.num_envs
+    log, stem, train_eps, held = run.log, run.stem, run.train, run.heldout
     torch.manual_seed(seed)
     np.random.seed(seed)
 
-    train_eps, held = split_train(dataset, getattr(args, "data_dir", None),
-                                  arg(args, "eval_episodes", DEFAULT_EVAL_EPISODES), config)
     venv = crowdzoo.vector_env(B, episodes=train_eps, human_policy=SETTINGS[setting], config=config)
     venv.reset(seed=seed)
     env = RslRlVecEnv(HolonomicCrowdEnv(venv, cfg))
@@ -253,7 +238,7 @@ def main(args) -> int:
     done_it = 0
     while done_it < iterations:
         n = min(chunk, iterations - done_it)
-        with contextlib.redirect_stdout(sink if quiet else io.StringIO()):
+        with contextlib.redirect_stdout(sink if getattr(args, "quiet", False) else io.StringIO()):
             runner.learn(n)
         runner.current_learning_iteration += 1
         done_it += n
@@ -282,6 +267,6 @@ def main(args) -> int:
     }
     path = save_checkpoint(f"{stem}.pt", "crowdattn", best["state"], meta)
     write_curve(curve, stem, f"CrowdAttn {dataset}/{setting}",
-                tb_dir=None if getattr(args, "out", None) is None else out / f"tb_{dataset}_{setting}")
+                tb_dir=None if getattr(args, "out", None) is None else stem.parent / f"tb_{dataset}_{setting}")
     log(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB) after {wall:.0f} s; curve in {stem}_curve.csv")
     return 0

@@ -33,6 +33,7 @@ import numpy as np
 import torch
 
 from crowdzoo.config import DEFAULT, Config
+from crowdzoo.train.common import RunSetup
 from crowdzoo.policies.sarl import (
     SARLConfig,
     SARLPolicy,
@@ -54,15 +55,6 @@ CURVE_POINTS = 5
 
 # ---------------------------------------------------------------------------------------------------------------
 # helpers shared with crowdzoo.train.crowdattn
-
-
-def split_train(dataset: str, data_dir, eval_episodes: int, config: Config = DEFAULT):
-    """(training episodes, held-out episodes): the train split minus its last `eval_episodes`."""
-    from crowdzoo.scenarios import get_episodes
-    from crowdzoo.train.common import split_heldout
-
-    eps = get_episodes(dataset, "train", data_dir=data_dir, config=config)
-    return split_heldout(eps, max(1, min(int(eval_episodes), len(eps) // 2)))
 
 
 def heldout_eval(policy, episodes, human_policy: str, config: Config = DEFAULT, sarl: SARLConfig = SARLConfig()):
@@ -123,11 +115,6 @@ def write_curve(curve: list[dict], stem: Path, label: str, tb_dir=None) -> None:
     except Exception as exc:  # a figure is a convenience; never lose a trained checkpoint over it
         print(f"(learning-curve figure skipped: {exc})")
     writer.close()
-
-
-def arg(args, name, default):
-    v = getattr(args, name, None)
-    return default if v is None else v
 
 
 SELECTION = "best held-out success rate, ties broken by return, over the learning-curve points (latest wins ties)"
@@ -237,28 +224,12 @@ def main(args) -> int:
     torch.set_num_threads(1)
     config = DEFAULT
     sarl = SARLConfig()
-    dataset, setting = args.dataset, args.setting
-    if setting not in SETTINGS:
-        raise ValueError(f"setting must be one of {list(SETTINGS)}, got {setting!r}")
-    if getattr(args, "backend", "kinematic") not in (None, "kinematic"):
-        raise ValueError("SARL trains in the kinematic world only (--backend kinematic)")
-    transitions = int(arg(args, "transitions", DEFAULT_TRANSITIONS))
-    if transitions < 1:
-        raise ValueError(f"--transitions must be positive, got {transitions}")
-    seed = int(arg(args, "seed", 0))
-    B = int(arg(args, "num_envs", DEFAULT_NUM_ENVS))
-    quiet = bool(getattr(args, "quiet", False))
-    log = (lambda *a, **k: None) if quiet else (lambda *a, **k: print(*a, **k, flush=True))
-    from crowdzoo.paths import policies_dir
-
-    out = Path(arg(args, "out", policies_dir() / "sarl"))
-    out.mkdir(parents=True, exist_ok=True)
-    stem = out / f"{dataset}_{setting}"
-
+    run = RunSetup(args, "sarl", settings=SETTINGS, default_transitions=DEFAULT_TRANSITIONS,
+                   default_num_envs=DEFAULT_NUM_ENVS, default_eval_episodes=DEFAULT_EVAL_EPISODES, config=config)
+    dataset, setting, transitions, seed, B = run.dataset, run.setting, run.transitions, run.seed, run.num_envs
+    log, stem, train_eps, held = run.log, run.stem, run.train, run.heldout
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    train_eps, held = split_train(dataset, getattr(args, "data_dir", None),
-                                  arg(args, "eval_episodes", DEFAULT_EVAL_EPISODES), config)
     import crowdzoo
 
     venv = crowdzoo.vector_env(B, episodes=train_eps, human_policy=SETTINGS[setting], config=config)
@@ -356,6 +327,6 @@ def main(args) -> int:
     }
     path = save_checkpoint(f"{stem}.pt", "sarl", best["state"], meta)
     write_curve(curve, stem, f"SARL {dataset}/{setting}",
-                tb_dir=None if getattr(args, "out", None) is None else out / f"tb_{dataset}_{setting}")
+                tb_dir=None if getattr(args, "out", None) is None else stem.parent / f"tb_{dataset}_{setting}")
     log(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB) after {wall:.0f} s; curve in {stem}_curve.csv")
     return 0

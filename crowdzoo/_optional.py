@@ -1,0 +1,19 @@
+"""Importing the parts of crowdzoo that need an optional extra, with the install hint when it is missing."""
+
+from __future__ import annotations
+
+import importlib
+
+TRAIN_PACKAGES = ("torch", "stable_baselines3", "rsl_rl", "tensordict")
+
+
+def import_train_module(module: str, what: str):
+    """Import `module`; if a training dependency is missing, say which and how to install it."""
+    try:
+        return importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        if exc.name in TRAIN_PACKAGES:
+            raise ModuleNotFoundError(
+                f'{what} needs the train extra ({exc.name} is missing): pip install "crowdzoo[train]"'
+            ) from exc
+        raise
