@@ -7,8 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-SETTINGS = {"online": "orca", "offline": "replay"}
-"""--setting -> the pedestrians' human_policy."""
+from crowdzoo.humans import SETTINGS  # --setting -> the pedestrians' human_policy (re-exported)
 
 
 def _episodes(args, split: str = "test"):

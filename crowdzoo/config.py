@@ -35,6 +35,16 @@ class _Config:
         _check_known(type(self), kwargs)
         return replace(self, **kwargs)
 
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-friendly fields (tuples as lists), e.g. for checkpoint metadata."""
+        return {f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any] | None):
+        """Inverse of `to_dict`; keys this version does not know are ignored (older checkpoints load)."""
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in (d or {}).items() if k in names})
+
 
 @dataclass(frozen=True)
 class RobotConfig(_Config):

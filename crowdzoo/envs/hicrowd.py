@@ -32,9 +32,7 @@ from gymnasium import spaces
 from crowdzoo.control.mpc import SamplingMPC
 from crowdzoo.core.observation import split_observation
 from crowdzoo.envs.vector import CrowdVectorEnv
-
-SETTINGS = {"online": "orca", "offline": "replay"}
-"""HiCrowd's settings -> the pedestrians' `human_policy`: online = reactive ORCA, offline = replayed tracks."""
+from crowdzoo.humans import SETTINGS  # re-exported: HiCrowd's settings -> the pedestrians' human_policy
 
 REWARD_TERMS = ("reward_goal", "reward_dist", "reward_follow")
 """Per-decision reward terms reported in `infos` (unweighted, each summed over the decision's control steps)."""

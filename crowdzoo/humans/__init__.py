@@ -5,6 +5,10 @@ from __future__ import annotations
 HUMAN_POLICIES = ("orca", "replay")
 """Valid values of the env option `human_policy`."""
 
+SETTINGS = {"online": "orca", "offline": "replay"}
+"""HiCrowd's evaluation settings -> the pedestrians' `human_policy`: online pedestrians react (ORCA), offline
+ones replay their tracks."""
+
 
 def make_behaviour(name: str, config=None):
     """The human behaviour called `name` ("orca" for the online setting, "replay" for the offline one)."""

@@ -37,7 +37,7 @@ POLICIES = ("hicrowd", "mpc", "orca", "straight")
 
 def register(subparsers) -> argparse.ArgumentParser:
     """Add the ``rollout`` sub-command to `crowdzoo.cli`'s parser."""
-    from crowdzoo.cli import SETTINGS
+    from crowdzoo.humans import SETTINGS
 
     r = subparsers.add_parser(
         "rollout",
@@ -66,7 +66,8 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 def cmd_rollout(args) -> int:
     """Run ``crowdzoo eval`` with ``args.backend``, then write ``args.video`` if asked."""
-    from crowdzoo.cli import SETTINGS, _episodes, _policy_kwargs, cmd_eval
+    from crowdzoo.cli import _episodes, _policy_kwargs, cmd_eval
+    from crowdzoo.humans import SETTINGS
     from crowdzoo.policies.base import make_policy
     from crowdzoo.viz.video import VIDEO_FORMATS
 

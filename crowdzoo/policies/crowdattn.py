@@ -27,13 +27,12 @@ setting ``s``: ``policies/crowdattn/<d>_<s>.pt``, trained by ``crowdzoo train cr
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from crowdzoo.config import DEFAULT, Config
+from crowdzoo.config import DEFAULT, Config, _Config
 from crowdzoo.core.observation import HUMAN_DIM, ROBOT_DIM
 from crowdzoo.core.robot import holonomic_to_unicycle
 from crowdzoo.policies.base import register
@@ -47,7 +46,7 @@ except ImportError as exc:  # pragma: no cover
 
 
 @dataclass(frozen=True)
-class CrowdAttnConfig:
+class CrowdAttnConfig(_Config):
     """CrowdAttn's network and predictor sizes. The paper's (CrowdNav++) values are in the docstrings; crowdzoo's
     defaults shrink the widest layers so that PPO trains on a CPU (documented in the model cards)."""
 
@@ -68,13 +67,6 @@ class CrowdAttnConfig:
     embedding_size: int = 64
     """Embeddings of the robot node and the attended crowd fed to the GRU. CrowdNav++: 64 each."""
 
-    def to_dict(self) -> dict[str, Any]:
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any] | None) -> "CrowdAttnConfig":
-        names = {f.name for f in fields(cls)}
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in (d or {}).items() if k in names})
 
 
 GRU_HIDDEN = 128

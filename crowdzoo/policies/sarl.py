@@ -26,15 +26,15 @@ The checkpoint for dataset ``d`` and setting ``s`` is ``policies/sarl/<d>_<s>.pt
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from crowdzoo.config import DEFAULT, Config
+from crowdzoo.config import DEFAULT, Config, _Config
 from crowdzoo.core.observation import HUMAN_DIM, ROBOT_DIM
 from crowdzoo.core.robot import SMALL_HALF_TURN
+from crowdzoo.humans import SETTINGS
 from crowdzoo.policies.base import register
 
 try:
@@ -44,11 +44,10 @@ except ImportError as exc:  # pragma: no cover
     raise ImportError('the SARL policy needs torch: pip install "crowdzoo[train]"') from exc
 
 DATASETS = ("synthetic", "eth_ucy")
-SETTINGS = ("online", "offline")
 
 
 @dataclass(frozen=True)
-class SARLConfig:
+class SARLConfig(_Config):
     """SARL's network, action set, reward and training constants. Defaults are CrowdNav's (the authors' code,
     `crowd_nav/configs/policy.config`, `env.config`, `train.config`) unless a docstring says otherwise."""
 
@@ -100,13 +99,6 @@ class SARLConfig:
     rl_transitions: int = 500_000
     """RL training transitions per (dataset × setting), as trained for the HiCrowd comparison: 5×10^5."""
 
-    def to_dict(self) -> dict[str, Any]:
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "SARLConfig":
-        names = {f.name for f in fields(cls)}
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items() if k in names})
 
 
 SELF_DIM = 7

@@ -33,7 +33,7 @@ import numpy as np
 import torch
 
 from crowdzoo.config import DEFAULT, Config
-from crowdzoo.train.common import RunSetup
+from crowdzoo.humans import SETTINGS
 from crowdzoo.policies.sarl import (
     SARLConfig,
     SARLPolicy,
@@ -42,8 +42,8 @@ from crowdzoo.policies.sarl import (
     save_checkpoint,
     step_discount,
 )
+from crowdzoo.train.common import RunSetup
 
-SETTINGS = {"online": "orca", "offline": "replay"}
 DEFAULT_TRANSITIONS = 40_000
 """RL transitions when `--transitions` is not given: what two shared CPU cores train in about ten minutes."""
 GRAD_STEPS_PER_TRANSITION = 0.25
