@@ -144,6 +144,14 @@ class RewardConfig(_Config):
     """r_goal on reaching the goal."""
     collision_penalty: float = -10.0
     """r_goal on a collision, which also ends the episode (unlike the public HiCrowd code)."""
+    follow_time_weighted: bool = True
+    """r_follow of a control step is the follow score times dt (s), so a decision's sum is the time spent
+    following, at most 1 for 10 steps of 0.1 s, the scale of its goal progress (≤ 1 m). False sums the raw
+    scores (up to 10 per decision), which then outweigh progress and arrival (`crowdzoo.envs.hicrowd`)."""
+    follow_goal_compatible: bool = True
+    """Scale each group's follow score by max(0, cos(θ_group − θ_goal)) (`grouping.goal_compatibility`): only a
+    flow that also goes towards the goal is *compatible*. False is the score as the paper writes it, which pays
+    for trailing any flow and lets a discounted learner prefer that to arriving."""
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,8 @@ from crowdzoo.config import DEFAULT
 from crowdzoo.policies.grouping import (
     follow_reward,
     follow_reward_batch,
+    follow_scores,
+    goal_compatibility,
     group_hulls,
     group_humans,
     group_humans_batch,
@@ -242,3 +244,41 @@ def test_group_hulls():
     assert {tuple(p) for p in hulls[2]} == {(10, 0), (11, 0)}
     single = group_hulls(np.array([[1.0, 2.0], [1.0, 2.0]]), np.array([0, 0]))
     assert single[0].shape == (1, 2)
+
+
+# ------------------------------------------------------------------------------------------ batched scores
+def random_crowds(rng, B, K):
+    pos = rng.uniform(-5, 5, (B, K, 2))
+    ang = rng.choice([0.0, math.pi], (B, K)) + rng.normal(0, 0.3, (B, K))
+    speed = rng.uniform(0, 1.8, (B, K)) * (rng.random((B, K)) > 0.15)  # some stand still
+    return pos, walkers(ang, speed), rng.random((B, K)) > 0.3
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_batched_follow_scores_equal_dbscan_groups_and_follow_reward(seed):
+    rng = np.random.default_rng(seed)
+    B, K = 16, 12
+    pos, vel, mask = random_crowds(rng, B, K)
+    v = rng.uniform(0, 1, B)
+    labels = group_humans_batch(pos, vel, mask, backend="dbscan")
+    want, _ = follow_reward_batch(np.stack([v, np.zeros(B)], -1), pos, vel, labels, robot_heading=np.zeros(B))
+    np.testing.assert_allclose(follow_scores(v, pos, vel, mask), want, rtol=0, atol=1e-12)
+    assert np.any(want > 0.05)
+    # nothing observed, and no pedestrians at all
+    np.testing.assert_array_equal(follow_scores(v, pos, vel, np.zeros((B, K), bool)), 0.0)
+    np.testing.assert_array_equal(follow_scores(v, np.zeros((B, 0, 2)), np.zeros((B, 0, 2)), np.zeros((B, 0), bool)), 0.0)
+
+
+def test_goal_compatibility_keeps_flows_towards_the_goal_only():
+    pos = np.array([[[1.0, 0.0], [1.5, 0.2]]])
+    vel = walkers([[0.0, 0.0]], 1.0)  # a pair walking along +x, next to the robot
+    mask = np.ones((1, 2), bool)
+    free = follow_scores(np.array([1.0]), pos, vel, mask)[0]
+    assert free > 0.5
+    at = lambda goal_heading: follow_scores(np.array([1.0]), pos, vel, mask, goal_heading=np.array([goal_heading]))[0]
+    assert at(0.0) == pytest.approx(free)  # the goal lies along the flow: fully compatible
+    assert at(math.pi / 3) == pytest.approx(free * 0.5)
+    assert at(math.pi / 2) == pytest.approx(0.0, abs=1e-12)  # crossing flow
+    assert at(math.pi) == 0.0  # the flow leads away from the goal
+    np.testing.assert_allclose(goal_compatibility(np.array([0.0, 1.0, 3.0]), np.array([0.0, 1.0 - math.pi, 0.0])),
+                               [1.0, 0.0, 0.0])

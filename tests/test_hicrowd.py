@@ -323,3 +323,24 @@ def test_policy_checkpoints(tmp_path, monkeypatch):
                           kind="hicrowd")
     with pytest.raises(ValueError, match=r"bad\.pt"):
         HiCrowdPolicy(checkpoint=bad)
+
+
+def test_follow_term_pays_seconds_of_following_a_compatible_flow():
+    from crowdzoo.core.observation import HUMAN_DIM, ROBOT_DIM
+
+    K = DEFAULT.world.max_humans_observed
+    obs = np.zeros((2, ROBOT_DIM + (HUMAN_DIM + 1) * K))
+    obs[:, 0] = 1.0  # the robot drives at 1 m/s along +x
+    obs[:, 2] = 1.0
+    obs[0, 4:6] = (6.0, 0.0)  # env 0: the goal lies along the flow; env 1: across it
+    obs[1, 4:6] = (0.0, 6.0)
+    humans = obs[:, ROBOT_DIM : ROBOT_DIM + HUMAN_DIM * K].reshape(2, K, HUMAN_DIM)
+    humans[:, 0, :4] = (1.0, 0.5, 1.0, 0.0)
+    humans[:, 1, :4] = (1.8, 0.4, 1.0, 0.0)
+    obs[:, ROBOT_DIM + HUMAN_DIM * K : ROBOT_DIM + HUMAN_DIM * K + 2] = 1.0
+    paper = DEFAULT.replace(reward=DEFAULT.reward.replace(follow_time_weighted=False, follow_goal_compatible=False))
+    raw = follow_term(obs, paper)
+    assert raw[0] == pytest.approx(raw[1]) and raw[0] > 0.8  # the paper's score ignores the goal
+    ours = follow_term(obs, DEFAULT)
+    assert ours[0] == pytest.approx(raw[0] * DEFAULT.world.dt)  # one control step of following: dt seconds
+    assert ours[1] == pytest.approx(0.0, abs=1e-12)  # a flow across the goal direction is not compatible

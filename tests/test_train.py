@@ -13,7 +13,7 @@ pytest.importorskip("rsl_rl")
 
 from crowdzoo.config import DEFAULT  # noqa: E402
 from crowdzoo.envs.hicrowd import make_hicrowd_env  # noqa: E402
-from crowdzoo.policies.hicrowd import HiCrowdPolicy, actor_follow_points  # noqa: E402
+from crowdzoo.policies.hicrowd import HiCrowdPolicy, actor_follow_points, goal_prior_point  # noqa: E402
 from crowdzoo.scenarios.episode import Episode  # noqa: E402
 from crowdzoo.train import common  # noqa: E402
 from crowdzoo.train.hicrowd import (  # noqa: E402
@@ -40,14 +40,15 @@ def empty_episode(goal=(20.0, 0.0), limit=1.5, pedestrian=False):
 
 
 # ------------------------------------------------------------------------------------------------ config
-def test_default_sac_carries_the_papers_settings():
+@pytest.mark.parametrize("prior", ["goal", "none"])
+def test_default_sac_carries_the_papers_settings(prior):
     sac = DEFAULT.sac
     assert (sac.gamma, sac.batch_size, sac.lr_actor, sac.lr_critic, sac.lr_entropy, sac.transitions) == (
         0.99, 256, 3e-4, 1e-3, 1e-3, 100_000)
     o = HiCrowdTrainOptions().resolved()
     assert o.transitions == sac.transitions and o.batch_size == sac.batch_size
     o = HiCrowdTrainOptions(transitions=64, num_envs=2, eval_episodes=2, learning_starts=8, batch_size=8,
-                            hidden=(8,), quiet=True).resolved()
+                            hidden=(8,), quiet=True, prior=prior).resolved()
     env = make_hicrowd_env(2, setting="online", episodes=[empty_episode(limit=30.0)])
     model = make_sac(o, env)
     assert model.gamma == sac.gamma and model.batch_size == 8
@@ -64,6 +65,14 @@ def test_default_sac_carries_the_papers_settings():
     obs = np.random.default_rng(0).normal(size=(5, spec["obs_dim"])).astype(np.float32)
     want, _ = model.predict(obs, deterministic=True)
     np.testing.assert_allclose(actor_follow_points(sac_actor(model, spec), spec, obs), want, atol=1e-5)
+    if prior == "goal":  # a zero network aims at the goal (at most 4 m away), like the mpc baseline
+        net = sac_actor(model, spec)
+        for m in net:
+            if hasattr(m, "weight"):
+                m.weight.data.zero_()
+                m.bias.data.zero_()
+        np.testing.assert_allclose(actor_follow_points(net, spec, obs), goal_prior_point(obs, spec["bound"]),
+                                   atol=1e-5)
 
 
 # ------------------------------------------------------------------------------------------------ SB3 adapter

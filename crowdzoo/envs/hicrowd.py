@@ -101,10 +101,16 @@ class HiCrowdDecisionEnv(CrowdVectorEnv):
         r = Σ_k  r_goal,k + λ_d r_dist,k + λ_f r_follow,k
 
     r_dist = goal progress (m) of the step; r_goal = `goal_reward` on arrival, `collision_penalty` on a collision
-    (and 0 otherwise); r_follow = `follow_reward_batch` of the robot against the DBSCAN groups of the pedestrians
-    it observes after the step (`group_humans_batch(backend="components")`, the same partition as DBSCAN). λ_d,
-    λ_f and the two constants come from `RewardConfig`. `infos` report the unweighted sums `reward_goal`,
-    `reward_dist`, `reward_follow`.
+    (and 0 otherwise); r_follow = `follow_term`: the follow score (`grouping.follow_scores`, the DBSCAN groups of
+    the pedestrians observed after the step) of the best *compatible* group, times dt. λ_d, λ_f and the
+    constants come from `RewardConfig`. `infos` report the unweighted sums `reward_goal`, `reward_dist`,
+    `reward_follow`.
+
+    Scale (crowdzoo's choice, `RewardConfig.follow_time_weighted` and `follow_goal_compatible`): summed over a
+    decision, r_dist is the progress in metres (≤ 1) and r_follow the seconds spent following a compatible
+    flow (≤ 1), so λ_d = λ_f = 1 weighs them equally, as the paper intends. Summing raw scores instead (up to
+    10 per decision), or paying for flows that lead away from the goal, makes trailing a crowd worth more than
+    arriving to a γ = 0.99 learner; with those, λ_f ≥ 1 drove the held-out success rate to 0 in our ablation.
 
     ## Starting State
     As `crowdzoo.vector_env`: `reset(seed=s)` gives env i its own episode generator,
@@ -220,20 +226,21 @@ class HiCrowdDecisionEnv(CrowdVectorEnv):
 
 
 def follow_term(obs: np.ndarray, config) -> np.ndarray:
-    """r_follow (B,) of the robot against the DBSCAN groups of the pedestrians it observes.
+    """r_follow (B,) of one control step: the robot against the DBSCAN groups of the pedestrians it observes.
 
-    Computed in the robot frame of `obs` (B, 6 + 5K): the robot at the origin heading +x with velocity (v, 0);
-    padding rows (mask 0) join no group. Uses the compiled components backend (same partition as DBSCAN).
+    Computed in the robot frame of `obs` (B, 6 + 5K): the robot at the origin heading +x at speed v; padding
+    rows (mask 0) join no group. `grouping.follow_scores` groups the whole batch in one connected-components
+    call (the DBSCAN partition). `RewardConfig.follow_goal_compatible` weights each group by its compatibility
+    with the goal direction, `RewardConfig.follow_time_weighted` multiplies the score by dt.
     """
-    from crowdzoo.policies.grouping import follow_reward_batch, group_humans_batch
+    from crowdzoo.policies.grouping import follow_scores
 
     parts = split_observation(np.asarray(obs, np.float64))
-    pos, vel = parts.humans[..., 0:2], parts.humans[..., 2:4]
-    mask = parts.mask > 0.5
-    labels = group_humans_batch(pos, vel, mask, config.grouping, backend="components")
-    robot_vel = np.stack([parts.robot[:, 0], np.zeros(len(obs))], axis=-1)
-    r, _ = follow_reward_batch(robot_vel, pos, vel, labels, config.grouping, robot_heading=np.zeros(len(obs)))
-    return r
+    rc = config.reward
+    goal_heading = np.arctan2(parts.goal[:, 1], parts.goal[:, 0]) if rc.follow_goal_compatible else None
+    r = follow_scores(parts.robot[:, 0], parts.humans[..., 0:2], parts.humans[..., 2:4], parts.mask > 0.5,
+                      config.grouping, goal_heading=goal_heading)
+    return r * config.world.dt if rc.follow_time_weighted else r
 
 
 def make_hicrowd_env(

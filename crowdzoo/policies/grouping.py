@@ -48,6 +48,8 @@ from crowdzoo.config import DEFAULT, GroupingConfig
 __all__ = [
     "follow_reward",
     "follow_reward_batch",
+    "follow_scores",
+    "goal_compatibility",
     "group_hulls",
     "group_humans",
     "group_humans_batch",
@@ -356,3 +358,87 @@ def group_hulls(pos: np.ndarray, labels: np.ndarray) -> dict[int, np.ndarray]:
                 poly = pts[[int(np.argmin(t)), int(np.argmax(t))]]
         hulls[int(g)] = poly
     return hulls
+
+
+def goal_compatibility(group_heading: np.ndarray, goal_heading: np.ndarray) -> np.ndarray:
+    """c_g = max(0, cos(θ_g − θ_goal)): how far walking with a group also walks towards the goal (rad -> [0, 1]).
+
+    crowdzoo's reading of the paper's *compatible* group: a flow that heads away from the goal earns nothing,
+    one heading straight for it earns the full score. Without it, trailing any flow pays forever and a
+    discounted learner prefers it to arriving (see `RewardConfig.follow_goal_compatible`).
+    """
+    return np.maximum(0.0, np.cos(np.asarray(group_heading) - np.asarray(goal_heading)))
+
+
+def follow_scores(
+    robot_speed: np.ndarray,
+    human_pos: np.ndarray,
+    human_vel: np.ndarray,
+    mask: np.ndarray,
+    cfg: GroupingConfig = DEFAULT.grouping,
+    *,
+    goal_heading: np.ndarray | None = None,
+) -> np.ndarray:
+    """r_follow of a batch in the robot frame, grouping and scoring all environments at once (training's path).
+
+    The same groups as `group_humans_batch` (connected components of the neighbour graph, i.e. the DBSCAN
+    partition; one scipy ``connected_components`` call on the block-diagonal graph of the whole batch) and the
+    same score as `follow_reward_batch` with the robot at the origin heading +x at speed `robot_speed`
+    (tested equal). With `goal_heading`, each group's score is multiplied by `goal_compatibility`.
+
+    Args:
+        robot_speed: (B,) m/s. human_pos: (B, K, 2) m. human_vel: (B, K, 2) m/s, robot frame.
+        mask: (B, K) bool; False rows join no group.
+        goal_heading: (B,) direction of the goal in the robot frame (rad), or None for the paper's score.
+
+    Returns:
+        (B,) float64 scores in [0, 1].
+    """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    _check_cfg(cfg)
+    hp = np.asarray(human_pos, dtype=np.float64)
+    hv = np.asarray(human_vel, dtype=np.float64)
+    m = np.asarray(mask, dtype=bool)
+    B, K = m.shape
+    vr = np.asarray(robot_speed, dtype=np.float64).reshape(B)
+    out = np.zeros(B)
+    if K == 0 or not m.any():
+        return out
+    speed = np.hypot(hv[..., 0], hv[..., 1])
+    heading = np.arctan2(hv[..., 1], hv[..., 0])
+    static = speed < cfg.static_speed
+    diff = hp[:, :, None, :] - hp[:, None, :, :]
+    close = np.hypot(diff[..., 0], diff[..., 1]) < cfg.eps_position
+    aligned = np.abs(_wrap(heading[:, :, None] - heading[:, None, :])) < cfg.eps_heading
+    similar = np.abs(speed[:, :, None] - speed[:, None, :]) < cfg.eps_speed
+    moving = ~static[:, :, None] & ~static[:, None, :]
+    both_static = static[:, :, None] & static[:, None, :]
+    nb = close & ((moving & aligned & similar) | both_static) & m[:, :, None] & m[:, None, :]
+    b, i, j = np.nonzero(nb)
+    n = B * K
+    graph = csr_matrix((np.ones(b.size, np.int8), (b * K + i, b * K + j)), shape=(n, n))
+    _, comp = connected_components(graph, directed=False)
+    comp = comp[m.ravel()]
+    env = np.repeat(np.arange(B), K)[m.ravel()]
+    G = int(comp.max()) + 1
+    count = np.bincount(comp, minlength=G).astype(np.float64)
+    v = hv.reshape(n, 2)[m.ravel()]
+    mean_speed = np.bincount(comp, speed.ravel()[m.ravel()], G) / np.maximum(count, 1)
+    mvx = np.bincount(comp, v[:, 0], G)
+    mvy = np.bincount(comp, v[:, 1], G)
+    d = np.hypot(hp[..., 0], hp[..., 1]).ravel()[m.ravel()]
+    dmin = np.full(G, np.inf)
+    np.minimum.at(dmin, comp, d)
+    genv = np.zeros(G, np.int64)
+    genv[comp] = env
+    g_heading = np.arctan2(mvy, mvx)
+    s = (np.exp(-((vr[genv] - mean_speed) ** 2) / (2.0 * cfg.sigma_speed**2))
+         * np.exp(-(_wrap(g_heading) ** 2) / (2.0 * cfg.sigma_heading**2))
+         * np.exp(-(dmin**2) / (2.0 * cfg.eps_position**2)))
+    if goal_heading is not None:
+        s = s * goal_compatibility(g_heading, np.asarray(goal_heading, dtype=np.float64).reshape(B)[genv])
+    s = np.where((count > 0) & (mean_speed >= cfg.static_speed), s, 0.0)
+    np.maximum.at(out, genv, s)
+    return out

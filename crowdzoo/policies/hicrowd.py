@@ -12,7 +12,9 @@ for different batch sizes); the MPC is per-env already. A decision costs one sma
 
 Checkpoints (`policies/hicrowd/<dataset>_<setting>.pt`, written by `crowdzoo train hicrowd`) hold the actor's
 weights as plain tensors and its architecture in the metadata (`actor_spec`): an MLP (Linear + activation),
-then either `tanh` scaled to the follow-point square (SAC) or a clip to it (PPO's Gaussian mean).
+then either `tanh` scaled to the follow-point square (SAC) or a clip to it (PPO's Gaussian mean). With
+``"prior": "goal"`` the network's output is a residual on a fixed goal prior (`prior_offset`): the untrained
+actor aims at the goal like the `mpc` baseline, and training learns where to deviate from it.
 """
 
 from __future__ import annotations
@@ -30,6 +32,40 @@ from crowdzoo.policies.base import register
 CHECKPOINT_KIND = "hicrowd"
 ACTIVATIONS = ("relu", "elu", "tanh")
 OUTPUTS = ("tanh", "clip")
+PRIORS = ("none", "goal")
+PRIOR_REACH = 0.8
+"""The goal prior's point lies at most this fraction of the follow-point bound from the robot (4 m of 5 m)."""
+
+
+def goal_prior_point(obs, bound: float):
+    """The goal prior's follow point (B, 2) (m, robot frame) of observations (B, D), a torch tensor or a numpy
+    array: the goal itself, or the point PRIOR_REACH · bound towards it when the goal is farther."""
+    g = obs[:, 4:6]
+    reach = PRIOR_REACH * float(bound)
+    if isinstance(obs, np.ndarray):
+        n = np.linalg.norm(g, axis=1, keepdims=True)
+        return g * np.minimum(1.0, reach / np.maximum(n, 1e-9))
+    n = g.norm(dim=-1, keepdim=True)
+    return g * (reach / n.clamp_min(1e-9)).clamp(max=1.0)
+
+
+def prior_offset(obs, spec: dict):
+    """What the actor adds to its network output before `output`, given observations (B, D) (torch or numpy).
+
+    "none": 0. "goal": the goal prior (`goal_prior_point`) in the output's pre-activation units, atanh(p / bound)
+    for "tanh" and p for "clip". A network that outputs 0 thus aims the MPC at the goal, as the `mpc` baseline
+    does, and learning starts from there and moves the follow point towards flows and gaps (a residual policy).
+    """
+    prior = spec.get("prior", "none")
+    if prior == "none":
+        return 0.0
+    bound = float(spec["bound"])
+    p = goal_prior_point(obs, bound)
+    if spec["output"] == "clip":
+        return p
+    if isinstance(obs, np.ndarray):
+        return np.arctanh(p / bound)
+    return (p / bound).atanh()
 
 
 def default_checkpoint(dataset: str, setting: str) -> Path:
@@ -62,6 +98,8 @@ def check_actor_spec(spec: dict) -> dict:
         raise ValueError(f"actor_spec hidden must list positive ints, got {spec['hidden']!r}")
     if not (float(spec["bound"]) > 0):
         raise ValueError(f"actor_spec bound must be > 0, got {spec['bound']!r}")
+    if spec.get("prior", "none") not in PRIORS:
+        raise ValueError(f"actor_spec prior must be one of {PRIORS}, got {spec.get('prior')!r}")
     return spec
 
 
@@ -103,7 +141,8 @@ def actor_follow_points(net, spec: dict, obs: np.ndarray) -> np.ndarray:
     bound = float(spec["bound"])
     with torch.inference_mode():
         for b in range(obs.shape[0]):
-            y = net(torch.from_numpy(obs[b : b + 1]))[0].double().numpy()
+            x = torch.from_numpy(obs[b : b + 1])
+            y = (net(x) + prior_offset(x, spec))[0].double().numpy()
             out[b] = bound * np.tanh(y) if spec["output"] == "tanh" else np.clip(y, -bound, bound)
     return out
 

@@ -65,8 +65,9 @@ class HiCrowdTrainOptions:
     quiet: bool = False
     config: Config = DEFAULT
 
-    hidden: tuple[int, ...] = (256, 256)
-    """Hidden layers of the actor and the critic(s)."""
+    hidden: tuple[int, ...] = (128, 128)
+    """Hidden layers of the actor and the critic(s). The paper does not give them; 128×128 takes 7.7 ms per SAC
+    gradient step on one core against 14 ms for 256×256, which is what brings 100k transitions near 20 minutes."""
     batch_size: int | None = None
     """SAC minibatch; default `SACConfig.batch_size` (256)."""
     learning_starts: int | None = None
@@ -81,6 +82,9 @@ class HiCrowdTrainOptions:
     ppo_entropy_coef: float = 0.005
     ppo_init_std: float = 1.0
     """PPO: initial std (m) of the Gaussian follow point."""
+    prior: str = "goal"
+    """SAC actor prior (`crowdzoo.policies.hicrowd.prior_offset`): "goal" learns a residual on aiming at the goal
+    (capped at 4 m), "none" learns the follow point from scratch. PPO always uses "none"."""
     mpc_options: dict = field(default_factory=dict)
     """Passed to `SamplingMPC` in training, and recorded in the checkpoint for deployment."""
     torch_threads: int = 1
@@ -108,6 +112,12 @@ class HiCrowdTrainOptions:
         o.learning_starts = int(o.learning_starts if o.learning_starts is not None
                                 else min(1000, o.transitions // 10))
         o.buffer_size = int(o.buffer_size or max(o.transitions, 1))
+        from crowdzoo.policies.hicrowd import PRIORS
+
+        if o.prior not in PRIORS:
+            raise ValueError(f"unknown prior {o.prior!r}; valid priors are {list(PRIORS)}")
+        if o.algo == "ppo":
+            o.prior = "none"
         o.out = o.out or f"runs/hicrowd/{o.dataset}_{o.setting}_{o.algo}_seed{o.seed}"
         return o
 
@@ -130,7 +140,7 @@ def _envs(o: HiCrowdTrainOptions):
 
 def _actor_spec(o: HiCrowdTrainOptions, env, output: str, activation: str) -> dict:
     return {"obs_dim": int(env.single_observation_space.shape[0]), "hidden": [int(h) for h in o.hidden],
-            "activation": activation, "output": output, "bound": float(env.follow_bound)}
+            "activation": activation, "output": output, "bound": float(env.follow_bound), "prior": o.prior}
 
 
 def _meta(o: HiCrowdTrainOptions, spec: dict, transitions: int, wall: float) -> dict:
@@ -140,7 +150,7 @@ def _meta(o: HiCrowdTrainOptions, spec: dict, transitions: int, wall: float) -> 
         "method": "hicrowd", "algo": o.algo, "dataset": o.dataset, "setting": o.setting,
         "lambda_follow": float(o.lambda_follow), "transitions": int(transitions), "seed": int(o.seed),
         "num_envs": int(o.num_envs), "wall_time_s": float(wall), "actor_spec": spec,
-        "mpc_options": dict(o.mpc_options), "max_humans_observed": int(o.config.world.max_humans_observed),
+        "prior": o.prior, "mpc_options": dict(o.mpc_options), "max_humans_observed": int(o.config.world.max_humans_observed),
         "crowdzoo_version": __version__,
     }
 
@@ -246,12 +256,33 @@ def _sac_class():
     return HiCrowdSAC
 
 
+def _prior_policy_class(spec: dict):
+    """SB3's SAC `MlpPolicy` whose actor adds `prior_offset` (spec's prior) to the Gaussian mean before the
+    tanh squashing, so the deterministic action is exactly `actor_follow_points` of the same weights."""
+    from stable_baselines3.sac.policies import Actor, SACPolicy
+
+    from crowdzoo.policies.hicrowd import prior_offset
+
+    class PriorActor(Actor):
+        def get_action_dist_params(self, obs):
+            mean, log_std, kwargs = super().get_action_dist_params(obs)
+            return mean + prior_offset(obs, spec), log_std, kwargs
+
+    class PriorSACPolicy(SACPolicy):
+        def make_actor(self, features_extractor=None):
+            kwargs = self._update_features_extractor(self.actor_kwargs, features_extractor)
+            return PriorActor(**kwargs).to(self.device)
+
+    return PriorSACPolicy
+
+
 def make_sac(o: HiCrowdTrainOptions, env):
     """The SB3 SAC model of options `o` (resolved) on HiCrowd decision env `env`, learning rates per optimizer."""
     sac = o.config.sac
     vec = common.SB3VecEnv(env)
+    spec = _actor_spec(o, env, "tanh", "relu")
     model = _sac_class()(
-        "MlpPolicy", vec,
+        "MlpPolicy" if o.prior == "none" else _prior_policy_class(spec), vec,
         learning_rate=sac.lr_actor, gamma=sac.gamma, batch_size=o.batch_size, buffer_size=o.buffer_size,
         learning_starts=o.learning_starts, train_freq=1, gradient_steps=o.num_envs,
         policy_kwargs={"net_arch": list(o.hidden)}, seed=o.seed, device="cpu", verbose=0,
