@@ -103,10 +103,19 @@ def test_training_smoke_saves_a_loadable_policy(algo, tmp_path):
     summary = train(HiCrowdTrainOptions(algo=algo, out=str(tmp_path / algo), seed=3, **TINY))
     out = tmp_path / algo
     assert summary["transitions"] >= TINY["transitions"]
-    for name in ("policy.pt", "curve.json", "curve.png", "train.json"):
+    for name in ("policy.pt", "policy_last.pt", "curve.json", "curve.png", "train.json"):
         assert (out / name).is_file(), name
     assert any((out / "tb").iterdir())
     curve = json.loads((out / "curve.json").read_text())
+    # policy.pt keeps the best held-out point (latest wins ties), policy_last.pt the final weights
+    scores = [(p["success_rate"], p["return"]) for p in curve["points"]]
+    best = max(range(len(scores)), key=lambda i: (scores[i], i))
+    assert summary["selected_at"] == curve["points"][best]["transitions"]
+    sel, meta = common.load_checkpoint(out / "policy.pt", kind="hicrowd")
+    last, _ = common.load_checkpoint(out / "policy_last.pt", kind="hicrowd")
+    assert meta["selected_at"] == summary["selected_at"]
+    same = all(torch.equal(sel[k], last[k]) for k in sel)
+    assert same == (best == len(scores) - 1)
     assert curve["transitions"][0] == 0 and curve["transitions"][-1] == summary["transitions"]
     assert all(0.0 <= x <= 1.0 for x in curve["success_rate"]) and len(curve["return"]) == len(curve["transitions"])
     assert (out / "policy.pt").stat().st_size < 5_000_000

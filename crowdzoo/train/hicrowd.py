@@ -10,7 +10,8 @@ come from the *train* split; E evenly spaced episodes of it are held out for the
 and return of the deterministic policy, measured every transitions/10 and at the end), never the test set.
 
 The run folder (`--out`, default runs/hicrowd/<dataset>_<setting>_<algo>_seed<S>) receives:
-    policy.pt      the actor (plain tensors + metadata; what `crowdzoo eval --policy hicrowd --checkpoint` reads)
+    policy.pt      the actor at the best learning-curve point (`SELECTION`; plain tensors + metadata; what
+                   `crowdzoo eval --policy hicrowd --checkpoint` reads); policy_last.pt the final actor
     curve.json     the learning curve;  curve.png its figure
     train.json     settings, wall time and transitions per second
     tb/            TensorBoard logs (held-out curve, training episodes, losses)
@@ -37,6 +38,10 @@ from crowdzoo.policies.hicrowd import CHECKPOINT_KIND, actor_follow_points, acto
 from crowdzoo.train import common
 
 ALGOS = ("sac", "ppo")
+SELECTION = ("best held-out success rate, ties broken by return, over the learning-curve points (latest wins "
+             "ties); policy_last.pt keeps the final weights")
+"""Which weights policy.pt keeps (as `crowdzoo.train.sarl.SELECTION`): the held-out slice is train-split
+episodes, never the test set."""
 
 
 @dataclass
@@ -172,6 +177,7 @@ class _Run:
         self.every = max(1, math.ceil(o.transitions / o.eval_points))
         self.next_eval = 0
         self.train_episodes = 0
+        self.best: dict = {"score": None, "transitions": 0, "state": None}
 
     def maybe_eval(self, transitions: int, net, spec, force: bool = False) -> None:
         if not force and transitions < self.next_eval:
@@ -180,6 +186,9 @@ class _Run:
         res = common.evaluate_heldout(self.eval_env, lambda obs: actor_follow_points(net, spec, obs))
         self.eval_time += time.perf_counter() - t
         self.curve.add(transitions, res, wall_time=time.perf_counter() - self.t0)
+        score = (res["success_rate"], res["return"])
+        if self.best["score"] is None or score >= self.best["score"]:  # SELECTION: the latest wins ties
+            self.best.update(score=score, transitions=int(transitions), state=actor_state(net))
         self.bar.set_postfix(SR=f"{res['success_rate']:.2f}", ret=f"{res['return']:.2f}")
         while self.next_eval <= transitions:
             self.next_eval += self.every
@@ -198,8 +207,10 @@ class _Run:
         self.bar.close()
         wall = time.perf_counter() - self.t0
         o = self.o
-        path = common.save_checkpoint(self.out / "policy.pt", actor_state(net), _meta(o, spec, transitions, wall),
-                                      kind=CHECKPOINT_KIND)
+        meta = {**_meta(o, spec, transitions, wall), "selection": SELECTION, "selected_at": self.best["transitions"]}
+        path = common.save_checkpoint(self.out / "policy.pt", self.best["state"], meta, kind=CHECKPOINT_KIND)
+        common.save_checkpoint(self.out / "policy_last.pt", actor_state(net), {**meta, "selected_at": int(transitions)},
+                               kind=CHECKPOINT_KIND)
         title = f"HiCrowd {o.algo.upper()}, {o.dataset} {o.setting}: held-out train episodes ({o.eval_episodes})"
         self.curve.save(self.out / "curve.json", self.out / "curve.png", title=title)
         summary = {
@@ -210,6 +221,7 @@ class _Run:
             "transitions_per_s": transitions / max(wall - self.eval_time, 1e-9),
             "train_episodes": self.train_episodes,
             "final": self.curve.points[-1],
+            "selected_at": self.best["transitions"],
             "checkpoint": str(path),
         }
         (self.out / "train.json").write_text(json.dumps(summary, indent=1, default=str))
@@ -452,7 +464,8 @@ def main(args) -> int:
     print(f"hicrowd {summary['options']['algo']}: {summary['transitions']} transitions in "
           f"{summary['wall_time_s']:.0f} s ({summary['transitions_per_s']:.1f}/s without evaluation); held-out "
           f"success {final['success_rate']:.2f}, return {final['return']:.2f}")
-    print(f"wrote {summary['checkpoint']} (+ curve.png, curve.json, train.json, tb/ in {Path(summary['checkpoint']).parent})")
+    print(f"policy.pt keeps the weights at {summary['selected_at']} transitions (best held-out point)")
+    print(f"wrote {summary['checkpoint']} (+ policy_last.pt, curve.png, curve.json, train.json, tb/ in {Path(summary['checkpoint']).parent})")
     o = summary["options"]
     print(f"to make it the default: cp {summary['checkpoint']} policies/hicrowd/{o['dataset']}_{o['setting']}.pt")
     return 0
