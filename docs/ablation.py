@@ -4,7 +4,7 @@ Reproduce (SAC, synthetic online, one run per λ_f, held-out train episodes for 
 
     for lf in 0 1 5; do
       crowdzoo train hicrowd --algo sac --dataset synthetic --setting online --lambda-f $lf \\
-          --transitions 8000 --seed 0 --eval-episodes 30 --out runs/ablation/lf$lf
+          --transitions 30000 --seed 0 --out runs/ablation/lf$lf
     done
     python docs/ablation.py            # -> docs/ablation_lambda_f.png
 """

@@ -75,6 +75,21 @@ def test_default_sac_carries_the_papers_settings(prior):
                                    atol=1e-5)
 
 
+def test_sac_actor_waits_for_the_critic_during_warmup():
+    o = HiCrowdTrainOptions(transitions=200, num_envs=2, eval_episodes=2, learning_starts=8, batch_size=8,
+                            hidden=(8,), quiet=True, actor_warmup=30).resolved()
+    env = make_hicrowd_env(2, setting="online", episodes=[empty_episode(limit=30.0)])
+    model = make_sac(o, env)
+    actor0 = [p.detach().clone() for p in model.actor.parameters()]
+    critic0 = [p.detach().clone() for p in model.critic.parameters()]
+    model.learn(total_timesteps=30)  # 8 random + 22 warm-up transitions
+    assert all(torch.equal(a, b) for a, b in zip(actor0, model.actor.parameters()))
+    assert not all(torch.equal(a, b) for a, b in zip(critic0, model.critic.parameters()))
+    model.learn(total_timesteps=20, reset_num_timesteps=False)
+    assert not all(torch.equal(a, b) for a, b in zip(actor0, model.actor.parameters()))
+    assert model.actor.optimizer.param_groups[0]["lr"] == DEFAULT.sac.lr_actor
+
+
 # ------------------------------------------------------------------------------------------------ SB3 adapter
 def test_sb3_adapter_separates_truncation_from_termination():
     env = make_hicrowd_env(2, setting="offline", episodes=[empty_episode(), empty_episode(pedestrian=True)])

@@ -87,6 +87,16 @@ class HiCrowdTrainOptions:
     ppo_entropy_coef: float = 0.005
     ppo_init_std: float = 1.0
     """PPO: initial std (m) of the Gaussian follow point."""
+    ent_coef_init: float = 0.01
+    """SAC: initial entropy temperature α, then tuned (lr 1e-3, SB3's target entropy −2). The paper does not give
+    it. SB3's default of 1.0 pays far more for entropy than a decision earns (≤ 1 m of progress), and a
+    tanh-squashed Gaussian has the most entropy at a pre-tanh mean of 0: the actor first unlearns its goal prior
+    and aims at the robot itself (held-out success 0.64 -> 0.24 over the first 10k transitions)."""
+    actor_warmup: int = 10_000
+    """SAC: transitions (after the random ones) in which only the critics and α learn and the actor keeps its
+    initial weights, so that the first actor updates follow a fitted critic instead of a random one (with the
+    goal prior, the untrained actor is already as good as the MPC baseline; updating it against a fresh critic
+    halved the held-out success over the first 10k transitions). 0 updates the actor from the start."""
     prior: str = "goal"
     """SAC actor prior (`crowdzoo.policies.hicrowd.prior_offset`): "goal" learns a residual on aiming at the goal
     (capped at 4 m), "none" learns the follow point from scratch. PPO always uses "none"."""
@@ -119,6 +129,11 @@ class HiCrowdTrainOptions:
         o.buffer_size = int(o.buffer_size or max(o.transitions, 1))
         from crowdzoo.policies.hicrowd import PRIORS
 
+        if o.actor_warmup < 0:
+            raise ValueError(f"actor_warmup must be ≥ 0, got {o.actor_warmup}")
+        o.actor_warmup = min(int(o.actor_warmup), max(0, o.transitions // 5))
+        if not (o.ent_coef_init > 0 and math.isfinite(o.ent_coef_init)):
+            raise ValueError(f"ent_coef_init must be a positive number, got {o.ent_coef_init}")
         if o.prior not in PRIORS:
             raise ValueError(f"unknown prior {o.prior!r}; valid priors are {list(PRIORS)}")
         if o.algo == "ppo":
@@ -256,10 +271,15 @@ def _sac_class():
             opts = [self.actor.optimizer, self.critic.optimizer]
             return opts + ([self.ent_coef_optimizer] if self.ent_coef_optimizer is not None else [])
 
+        actor_warmup: int = 0
+        """No actor updates (learning rate 0) before this many transitions."""
+
         def _update_learning_rate(self, optimizers) -> None:
             lrs = getattr(self, "optimizer_lrs", {})
             for opt in optimizers if isinstance(optimizers, list) else [optimizers]:
-                if id(opt) in lrs:
+                if opt is self.actor.optimizer and self.num_timesteps < self.actor_warmup:
+                    update_learning_rate(opt, 0.0)
+                elif id(opt) in lrs:
                     update_learning_rate(opt, lrs[id(opt)])
                 else:
                     update_learning_rate(opt, self.lr_schedule(self._current_progress_remaining))
@@ -297,9 +317,11 @@ def make_sac(o: HiCrowdTrainOptions, env):
         "MlpPolicy" if o.prior == "none" else _prior_policy_class(spec), vec,
         learning_rate=sac.lr_actor, gamma=sac.gamma, batch_size=o.batch_size, buffer_size=o.buffer_size,
         learning_starts=o.learning_starts, train_freq=1, gradient_steps=o.num_envs,
+        ent_coef=f"auto_{float(o.ent_coef_init)!r}",
         policy_kwargs={"net_arch": list(o.hidden)}, seed=o.seed, device="cpu", verbose=0,
     )
     model.set_learning_rates(sac.lr_actor, sac.lr_critic, sac.lr_entropy)
+    model.actor_warmup = int(o.learning_starts + o.actor_warmup)
     return model
 
 
