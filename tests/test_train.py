@@ -77,7 +77,7 @@ def test_default_sac_carries_the_papers_settings(prior):
 
 def test_sac_actor_waits_for_the_critic_during_warmup():
     o = HiCrowdTrainOptions(transitions=200, num_envs=2, eval_episodes=2, learning_starts=8, batch_size=8,
-                            hidden=(8,), quiet=True, actor_warmup=30).resolved()
+                            hidden=(8,), quiet=True, actor_warmup=30).resolved()  # (the default is 0)
     env = make_hicrowd_env(2, setting="online", episodes=[empty_episode(limit=30.0)])
     model = make_sac(o, env)
     actor0 = [p.detach().clone() for p in model.actor.parameters()]

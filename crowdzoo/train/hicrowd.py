@@ -92,11 +92,11 @@ class HiCrowdTrainOptions:
     it. SB3's default of 1.0 pays far more for entropy than a decision earns (≤ 1 m of progress), and a
     tanh-squashed Gaussian has the most entropy at a pre-tanh mean of 0: the actor first unlearns its goal prior
     and aims at the robot itself (held-out success 0.64 -> 0.24 over the first 10k transitions)."""
-    actor_warmup: int = 10_000
+    actor_warmup: int = 0
     """SAC: transitions (after the random ones) in which only the critics and α learn and the actor keeps its
-    initial weights, so that the first actor updates follow a fitted critic instead of a random one (with the
-    goal prior, the untrained actor is already as good as the MPC baseline; updating it against a fresh critic
-    halved the held-out success over the first 10k transitions). 0 updates the actor from the start."""
+    initial weights. With the goal prior the untrained actor is about as good as the MPC baseline, and its first
+    updates against a fresh critic lower the held-out success (0.64 -> 0.32 at 10k on synthetic online). A 10k
+    warm-up only postponed that dip (0.64 at 10k, 0.44 at 20k, against 0.46 without), so the default is 0."""
     prior: str = "goal"
     """SAC actor prior (`crowdzoo.policies.hicrowd.prior_offset`): "goal" learns a residual on aiming at the goal
     (capped at 4 m), "none" learns the follow point from scratch. PPO always uses "none"."""
