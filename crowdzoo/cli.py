@@ -132,6 +132,11 @@ TRAINERS = {
 def cmd_train(args) -> int:
     from crowdzoo._optional import import_train_module
 
+    only_hicrowd = [f for f, v in (("--algo", args.algo), ("--lambda-f", args.lambda_f),
+                                   ("--mpc-safety", args.mpc_safety)) if v is not None]
+    if args.method != "hicrowd" and only_hicrowd:
+        print(f"crowdzoo train {args.method}: {', '.join(only_hicrowd)} only apply to hicrowd", file=sys.stderr)
+        return 2
     return int(import_train_module(TRAINERS[args.method], "training").main(args) or 0)
 
 
@@ -195,6 +200,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--num-envs", type=int, default=None)
     t.add_argument("--out", default=None, help="run folder (checkpoint, curves, TensorBoard logs)")
     t.add_argument("--eval-episodes", type=int, default=None, help="held-out episodes per learning-curve point")
+    t.add_argument("--mpc-safety", default=None, choices=["all", "nearest"],
+                   help="hicrowd: J_safe of its MPC over all observed pedestrians (the paper, default) or the nearest")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=cmd_train)
 

@@ -41,7 +41,7 @@ def test_aggregate_edge_cases():
 
 
 def test_policies_registered():
-    assert {"straight", "orca", "mpc"} <= set(policy_names())
+    assert {"straight", "orca", "mpc", "mpc-nearest"} <= set(policy_names())
     with pytest.raises(ValueError, match="valid policies"):
         make_policy("teleport")
 

@@ -394,3 +394,27 @@ def test_input_validation(mpc):
         mpc.evaluate(np.zeros((2, 1, H + 1, 2)), f, hp, hp, m)
     with pytest.raises(TypeError, match="mpc"):
         SamplingMPC(mpc=DEFAULT.robot)
+
+
+def test_nearest_safety_counts_only_the_closest_pedestrian():
+    near = SamplingMPC(safety="nearest")
+    full = SamplingMPC()
+    ctrl = np.zeros((1, 1, DEFAULT.mpc.horizon, 2))  # stand still
+    follow = np.array([[3.0, 0.0]])
+    hp = np.array([[[1.0, 0.0], [0.0, 2.0], [-3.0, 0.0]]])
+    hv = np.zeros_like(hp)
+    mask = np.ones((1, 3), bool)
+    beta = DEFAULT.mpc.beta ** np.arange(DEFAULT.mpc.horizon)
+    d_c = DEFAULT.mpc.collision_distance
+    j_follow = 3.0
+    want_near = j_follow + beta.sum() * math.exp(d_c - 1.0)
+    want_full = j_follow + beta.sum() * sum(math.exp(d_c - d) for d in (1.0, 2.0, 3.0))
+    assert near.evaluate(ctrl, follow, hp, hv, mask)[0, 0] == pytest.approx(want_near, rel=1e-12)
+    assert full.evaluate(ctrl, follow, hp, hv, mask)[0, 0] == pytest.approx(want_full, rel=1e-12)
+    # the solver minimises the cost it is given: its plan never scores worse than the other solver's plan
+    for a, b in ((near, full), (full, near)):
+        ca, _, ja = a.plan(follow, hp, hv, mask)
+        cb, _, _ = b.plan(follow, hp, hv, mask)
+        assert ja[0] <= a.evaluate(cb[:, None], follow, hp, hv, mask)[0, 0] + 1e-12
+    with pytest.raises(ValueError, match="valid values"):
+        SamplingMPC(safety="closest")

@@ -175,10 +175,14 @@ def test_cli_train_runs(tmp_path, capsys):
     from crowdzoo.cli import main
 
     rc = main(["train", "hicrowd", "--algo", "sac", "--transitions", "24", "--num-envs", "2", "--eval-episodes",
-               "1", "--out", str(tmp_path / "cli"), "--quiet", "--setting", "offline"])
+               "1", "--out", str(tmp_path / "cli"), "--quiet", "--setting", "offline", "--mpc-safety", "nearest"])
     assert rc == 0
     assert (tmp_path / "cli" / "policy.pt").is_file()
     assert "policies/hicrowd/synthetic_offline.pt" in capsys.readouterr().out
+    pol = HiCrowdPolicy(checkpoint=tmp_path / "cli" / "policy.pt")  # the checkpoint carries its MPC
+    assert pol.meta["mpc_options"] == {"safety": "nearest"} and pol.mpc.safety == "nearest"
+    assert main(["train", "sarl", "--lambda-f", "1", "--out", str(tmp_path / "x")]) == 2
+    assert "only apply to hicrowd" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------------------------------------ checkpoints

@@ -16,8 +16,9 @@ public HiCrowd code does::
     J_safe   = Σ_τ β^τ Σ_i exp(d_c − ‖p_{τ+1} − q^i_τ‖)   (masked pedestrians excluded)
     S        = Σ_{t≥1} ‖u_t − u_{t−1}‖² (+ ‖u_0 − u_prev‖² when the previous control is given)
 
-with β (`MPCConfig.beta`) and d_c (`MPCConfig.collision_distance`). The public code sums over the nearest
-pedestrian only; crowdzoo sums over all observed ones, as the paper's equation writes it.
+with β (`MPCConfig.beta`) and d_c (`MPCConfig.collision_distance`). The public code takes the nearest
+pedestrian only; crowdzoo sums over all observed ones, as the paper's equation writes it, unless
+``safety="nearest"`` asks for the public code's term (Σ_τ β^τ max_i exp(d_c − d_τ^i)).
 
 Solver
 ------
@@ -58,7 +59,11 @@ import numpy as np
 from crowdzoo.config import DEFAULT, MPCConfig, RobotConfig
 from crowdzoo.core.robot import arc, wrap_scalar
 
+SAFETY_TERMS = ("all", "nearest")
+"""`SamplingMPC(safety=...)`: J_safe over every observed pedestrian (the paper) or the nearest one (public code)."""
+
 __all__ = [
+    "SAFETY_TERMS",
     "SamplingMPC",
     "hicrowd_arc_grid",
     "unicycle_rollout",
@@ -294,7 +299,7 @@ def _follow_smooth(path, ctrl, fx, fy, w_smooth, prev, has_prev):
 
 
 @numba.njit(cache=True)
-def _safe_from(path, qx, qy, n, beta_pow, d_c, start, safe, head, bound, cum):
+def _safe_from(path, qx, qy, n, beta_pow, d_c, nearest, start, safe, head, bound, cum):
     """Continue J_safe from step `start` (partial sum `safe`), writing partial sums to cum (H,).
 
     Returns (safe, steps done): stops early, with the partial sum, once head + safe ≥ bound.
@@ -309,7 +314,11 @@ def _safe_from(path, qx, qy, n, beta_pow, d_c, start, safe, head, bound, cum):
         for i in range(n):
             dx = px - qx[t, i]
             dy = py - qy[t, i]
-            s += math.exp(d_c - math.sqrt(dx * dx + dy * dy))
+            e = math.exp(d_c - math.sqrt(dx * dx + dy * dy))
+            if nearest:
+                s = max(s, e)
+            else:
+                s += e
         safe += beta_pow[t] * s
         cum[t] = safe
         if head + safe >= bound:
@@ -318,17 +327,17 @@ def _safe_from(path, qx, qy, n, beta_pow, d_c, start, safe, head, bound, cum):
 
 
 @numba.njit(cache=True)
-def _sequence_cost(path, ctrl, fx, fy, qx, qy, n, beta_pow, d_c, w_smooth, prev, has_prev, bound, cum):
+def _sequence_cost(path, ctrl, fx, fy, qx, qy, n, beta_pow, d_c, nearest, w_smooth, prev, has_prev, bound, cum):
     """J (+ w_smooth S) = (J_follow + w_smooth S) + J_safe; +inf as soon as a partial sum reaches `bound`."""
     head = _follow_smooth(path, ctrl, fx, fy, w_smooth, prev, has_prev)
-    safe, done = _safe_from(path, qx, qy, n, beta_pow, d_c, 0, 0.0, head, bound, cum)
+    safe, done = _safe_from(path, qx, qy, n, beta_pow, d_c, nearest, 0, 0.0, head, bound, cum)
     if done < beta_pow.shape[0] or head + safe >= bound:
         return math.inf
     return head + safe
 
 
 @numba.njit(cache=True)
-def _evaluate_kernel(controls, follow, hp, hv, mask, prev, has_prev, dt, beta_pow, d_c, w_smooth, out):
+def _evaluate_kernel(controls, follow, hp, hv, mask, prev, has_prev, dt, beta_pow, d_c, nearest, w_smooth, out):
     """Full cost of given sequences controls (B, C, H, 2) -> out (B, C)."""
     B, C, H = controls.shape[0], controls.shape[1], controls.shape[2]
     K = hp.shape[1]
@@ -341,7 +350,7 @@ def _evaluate_kernel(controls, follow, hp, hv, mask, prev, has_prev, dt, beta_po
         for c in range(C):
             _rollout_one(controls[b, c], 0.0, 0.0, 0.0, dt, True, path)
             out[b, c] = _sequence_cost(
-                path, controls[b, c], follow[b, 0], follow[b, 1], qx, qy, n, beta_pow, d_c, w_smooth,
+                path, controls[b, c], follow[b, 0], follow[b, 1], qx, qy, n, beta_pow, d_c, nearest, w_smooth,
                 prev[b], has_prev, math.inf, cum,
             )
 
@@ -349,7 +358,7 @@ def _evaluate_kernel(controls, follow, hp, hv, mask, prev, has_prev, dt, beta_po
 @numba.njit(cache=True)
 def _solve_one(
     fx, fy, hp, hv, mask, prev, has_prev, base_ctrl, base_path, base_shared, noise, scales,
-    dt, beta_pow, d_c, w_smooth, v_min, v_max, w_max, best_ctrl, best_path,
+    dt, beta_pow, d_c, nearest, w_smooth, v_min, v_max, w_max, best_ctrl, best_path,
 ):
     C, H = base_ctrl.shape[0], base_ctrl.shape[1]
     K = hp.shape[0]
@@ -370,7 +379,8 @@ def _solve_one(
             cand[t, 0] = v0
             cand[t, 1] = w0
         _rollout_one(cand, 0.0, 0.0, 0.0, dt, True, cand_path)
-        best = _sequence_cost(cand_path, cand, fx, fy, qx, qy, n, beta_pow, d_c, w_smooth, prev, has_prev, math.inf, cum)
+        best = _sequence_cost(cand_path, cand, fx, fy, qx, qy, n, beta_pow, d_c, nearest, w_smooth, prev, has_prev,
+                              math.inf, cum)
         best_ctrl[:] = cand
         best_path[:] = cand_path
         found = True
@@ -382,7 +392,7 @@ def _solve_one(
         head = _follow_smooth(base_path[c], base_ctrl[c], fx, fy, w_smooth, prev, has_prev)
         start = valid
         safe = cum[start - 1] if start > 0 else 0.0
-        safe, done = _safe_from(base_path[c], qx, qy, n, beta_pow, d_c, start, safe, head, best, cum)
+        safe, done = _safe_from(base_path[c], qx, qy, n, beta_pow, d_c, nearest, start, safe, head, best, cum)
         valid = done
         if done == H and (head + safe < best or not found):  # (`not found`: keep the first even if it overflowed)
             best = head + safe
@@ -401,7 +411,8 @@ def _solve_one(
                 cand[t, 0] = min(max(v, v_min), v_max)
                 cand[t, 1] = min(max(w, -w_max), w_max)
             _rollout_one(cand, 0.0, 0.0, 0.0, dt, True, cand_path)
-            cost = _sequence_cost(cand_path, cand, fx, fy, qx, qy, n, beta_pow, d_c, w_smooth, prev, has_prev, best, cum)
+            cost = _sequence_cost(cand_path, cand, fx, fy, qx, qy, n, beta_pow, d_c, nearest, w_smooth, prev, has_prev,
+                                  best, cum)
             if cost < best:
                 best = cost
                 best_ctrl[:] = cand
@@ -412,12 +423,13 @@ def _solve_one(
 @numba.njit(cache=True)
 def _solve_kernel(
     follow, hp, hv, mask, prev, has_prev, base_ctrl, base_path, base_shared, noise, scales,
-    dt, beta_pow, d_c, w_smooth, v_min, v_max, w_max, out_ctrl, out_path, out_cost,
+    dt, beta_pow, d_c, nearest, w_smooth, v_min, v_max, w_max, out_ctrl, out_path, out_cost,
 ):
     for b in range(follow.shape[0]):
         out_cost[b] = _solve_one(
             follow[b, 0], follow[b, 1], hp[b], hv[b], mask[b], prev[b], has_prev, base_ctrl, base_path,
-            base_shared, noise, scales, dt, beta_pow, d_c, w_smooth, v_min, v_max, w_max, out_ctrl[b], out_path[b],
+            base_shared, noise, scales, dt, beta_pow, d_c, nearest, w_smooth, v_min, v_max, w_max, out_ctrl[b],
+            out_path[b],
         )
 
 
@@ -447,6 +459,8 @@ class SamplingMPC:
         refine_knots: knots of the piecewise-linear perturbations over the horizon.
         smooth_weight: w_smooth on S = Σ‖u_t − u_{t−1}‖² (incl. the previous control when given). 0 keeps the
             paper's J exactly.
+        safety: "all" sums J_safe's exp(d_c − d) over every observed pedestrian (the paper's equation);
+            "nearest" takes only the nearest pedestrian at each step (the public HiCrowd code).
         seed: seed of the fixed perturbation set (drawn once, here).
     """
 
@@ -465,6 +479,7 @@ class SamplingMPC:
         refine_decay: float = 0.5,
         refine_knots: int = 3,
         smooth_weight: float = 0.0,
+        safety: str = "all",
         seed: int = 0,
     ) -> None:
         if not isinstance(mpc, MPCConfig):
@@ -483,6 +498,8 @@ class SamplingMPC:
             raise ValueError(f"switch_step must lie in (0, {H}), got {switch}")
         if refine_iters < 0 or refine_samples < 0 or refine_knots < 1:
             raise ValueError("refine_iters and refine_samples must be ≥ 0 and refine_knots ≥ 1")
+        if safety not in SAFETY_TERMS:
+            raise ValueError(f"unknown safety {safety!r}; valid values are {list(SAFETY_TERMS)}")
         if not (smooth_weight >= 0.0 and math.isfinite(smooth_weight)):
             raise ValueError(f"smooth_weight must be finite and ≥ 0, got {smooth_weight}")
         self.mpc = mpc
@@ -490,6 +507,8 @@ class SamplingMPC:
         self.dt = _check_dt(dt)
         self.horizon = H
         self.smooth_weight = float(smooth_weight)
+        self.safety = safety
+        self._nearest = safety == "nearest"
 
         arcs = np.repeat(hicrowd_arc_grid(robot)[:, None, :], H, axis=1)
         sets = [arcs]
@@ -580,7 +599,7 @@ class SamplingMPC:
         _solve_kernel(
             follow, hp, hv, mask, prev, has_prev, self.candidates, self._candidate_paths, self._shared,
             self._noise, self._scales,
-            self.dt, self._beta_pow, float(self.mpc.collision_distance), self.smooth_weight,
+            self.dt, self._beta_pow, float(self.mpc.collision_distance), self._nearest, self.smooth_weight,
             float(r.v_min), float(r.v_max), float(r.omega_max), ctrl, path, cost,
         )
         return ctrl, path, cost
@@ -622,6 +641,6 @@ class SamplingMPC:
         out = np.empty(controls.shape[:2])
         _evaluate_kernel(
             controls, follow, hp, hv, mask, prev, has_prev, self.dt, self._beta_pow,
-            float(self.mpc.collision_distance), self.smooth_weight, out,
+            float(self.mpc.collision_distance), self._nearest, self.smooth_weight, out,
         )
         return out

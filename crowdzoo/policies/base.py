@@ -37,6 +37,7 @@ BUILTIN = {
     "straight": "crowdzoo.policies.baselines",
     "orca": "crowdzoo.policies.baselines",
     "mpc": "crowdzoo.policies.mpc_policy",
+    "mpc-nearest": "crowdzoo.policies.mpc_policy",
     "hicrowd": "crowdzoo.policies.hicrowd",
     "sarl": "crowdzoo.policies.sarl",
     "crowdattn": "crowdzoo.policies.crowdattn",

@@ -29,3 +29,16 @@ class MPCPolicy:
         return self.mpc.solve(
             parts.goal, parts.humans[..., 0:2], parts.humans[..., 2:4], parts.mask > 0.5, prev_control=parts.robot[:, 0:2]
         )
+
+
+@register("mpc-nearest")
+class NearestMPCPolicy(MPCPolicy):
+    """The `mpc` baseline with the public HiCrowd code's safety term: at each step J_safe counts only the nearest
+    observed pedestrian (`SamplingMPC(safety="nearest")`) instead of summing over all of them as the paper's
+    equation does. Far less cautious in crowds; shown beside `mpc` because the paper's numbers come from that code."""
+
+    name = "mpc-nearest"
+
+    def __init__(self, config: Config = DEFAULT, **mpc_options):
+        super().__init__(config, **{"safety": "nearest", **mpc_options})
+

@@ -477,6 +477,8 @@ def options_from_args(args) -> HiCrowdTrainOptions:
     )
     if getattr(args, "eval_episodes", None) is not None:
         o.eval_episodes = int(args.eval_episodes)
+    if getattr(args, "mpc_safety", None) not in (None, "all"):
+        o.mpc_options = {**o.mpc_options, "safety": args.mpc_safety}
     return o
 
 
