@@ -5,7 +5,7 @@ trains SAC for 100k transitions; crowdzoo's goal is ≤ 20 min for that on 2 CPU
 
 This script times, with one torch thread:
 
-* a follow point: `HiCrowdPolicy.follow_points` for one env (the default 256×256 actor, one (1, D) forward),
+* a follow point: `HiCrowdPolicy.follow_points` for one env (the default actor of `crowdzoo train hicrowd`, one (1, D) forward),
   and per env in a batch of 16 (row by row, see `crowdzoo.policies.hicrowd`);
 * an MPC action: `HiCrowdPolicy.act` between decisions (the MPC alone), one env, on synthetic test scenes
   (K = 10 observed pedestrians at most);
@@ -59,8 +59,9 @@ def main(argv=None) -> None:
     from crowdzoo.train.hicrowd import HiCrowdTrainOptions, train
 
     reps = 20 if args.quick else 200
-    spec = {"obs_dim": observation_dim(DEFAULT.world.max_humans_observed), "hidden": [256, 256],
-            "activation": "relu", "output": "tanh", "bound": DEFAULT.world.observation_radius}
+    default = HiCrowdTrainOptions()
+    spec = {"obs_dim": observation_dim(DEFAULT.world.max_humans_observed), "hidden": list(default.hidden),
+            "activation": "relu", "output": "tanh", "bound": DEFAULT.world.observation_radius, "prior": default.prior}
     torch.manual_seed(0)
     net = build_actor(spec)
     eps = get_episodes("synthetic", "test")
@@ -96,7 +97,9 @@ def main(argv=None) -> None:
                                       eval_points=1, out=tmp, quiet=True))
     rate = s["transitions_per_s"]
     minutes = DEFAULT.sac.transitions / rate / 60
-    print(f"SAC training, synthetic/online, {n} transitions, 4 envs, 256×256 nets, batch {DEFAULT.sac.batch_size}")
+    width = "×".join(str(h) for h in default.hidden)
+    print(f"SAC training, synthetic/online, {n} transitions, {default.num_envs or 4} envs, {width} nets, "
+          f"batch {DEFAULT.sac.batch_size}")
     print(f"  {rate:8.1f} transitions/s   -> {DEFAULT.sac.transitions // 1000}k transitions in {minutes:5.1f} min "
           f"(goal: ≤ {GOAL_MIN_PER_100K:.0f} min on 2 cores)")
 
