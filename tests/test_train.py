@@ -124,7 +124,7 @@ def test_training_smoke_saves_a_loadable_policy(algo, tmp_path):
     curve = json.loads((out / "curve.json").read_text())
     # policy.pt keeps the best held-out point (latest wins ties), policy_last.pt the final weights
     scores = [(p["success_rate"], p["return"]) for p in curve["points"]]
-    best = max(range(len(scores)), key=lambda i: (scores[i], i))
+    best = max(range(1, len(scores)), key=lambda i: (scores[i], i))  # never the untrained actor
     assert summary["selected_at"] == curve["points"][best]["transitions"]
     sel, meta = common.load_checkpoint(out / "policy.pt", kind="hicrowd")
     last, _ = common.load_checkpoint(out / "policy_last.pt", kind="hicrowd")

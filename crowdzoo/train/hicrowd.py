@@ -38,8 +38,8 @@ from crowdzoo.policies.hicrowd import CHECKPOINT_KIND, actor_follow_points, acto
 from crowdzoo.train import common
 
 ALGOS = ("sac", "ppo")
-SELECTION = ("best held-out success rate, ties broken by return, over the learning-curve points (latest wins "
-             "ties); policy_last.pt keeps the final weights")
+SELECTION = ("best held-out success rate, ties broken by return, over the learning-curve points after the "
+             "initial one (latest wins ties); policy_last.pt keeps the final weights")
 """Which weights policy.pt keeps (as `crowdzoo.train.sarl.SELECTION`): the held-out slice is train-split
 episodes, never the test set."""
 
@@ -201,8 +201,9 @@ class _Run:
         res = common.evaluate_heldout(self.eval_env, lambda obs: actor_follow_points(net, spec, obs))
         self.eval_time += time.perf_counter() - t
         self.curve.add(transitions, res, wall_time=time.perf_counter() - self.t0)
-        score = (res["success_rate"], res["return"])
-        if self.best["score"] is None or score >= self.best["score"]:  # SELECTION: the latest wins ties
+        # SELECTION: the latest wins ties; the untrained actor (transitions 0) only until a trained point exists
+        score = (res["success_rate"], res["return"]) if transitions > 0 else (-math.inf, -math.inf)
+        if self.best["score"] is None or score >= self.best["score"]:
             self.best.update(score=score, transitions=int(transitions), state=actor_state(net))
         self.bar.set_postfix(SR=f"{res['success_rate']:.2f}", ret=f"{res['return']:.2f}")
         while self.next_eval <= transitions:
