@@ -1,12 +1,17 @@
 """The λ_f ablation of HiCrowd (the paper's Fig.: the follow reward speeds up learning), from training runs.
 
-Reproduce (SAC, synthetic online, one run per λ_f, held-out train episodes for the curve):
+Reproduce (SAC, synthetic online, seed 0, 50 held-out train episodes for the curve). λ_f = 1 is the shipped
+checkpoint's 100k run (curve points every 10k); λ_f = 0 and 5 ran 20k transitions each (points every 2k):
 
-    for lf in 0 1 5; do
-      crowdzoo train hicrowd --algo sac --dataset synthetic --setting online --lambda-f $lf \\
-          --transitions 30000 --seed 0 --out runs/ablation/lf$lf
+    crowdzoo train hicrowd --algo sac --dataset synthetic --setting online --lambda-f 1 \
+        --transitions 100000 --seed 0 --out runs/ablation/lf1
+    for lf in 0 5; do
+      crowdzoo train hicrowd --algo sac --dataset synthetic --setting online --lambda-f $lf \
+          --transitions 20000 --seed 0 --out runs/ablation/lf$lf
     done
     python docs/ablation.py            # -> docs/ablation_lambda_f.png
+
+The returns are each run's own (its λ_f weighs the follow term), so only the success rates compare directly.
 """
 
 from __future__ import annotations
