@@ -22,33 +22,7 @@ from crowdzoo.policies.sarl import (  # noqa: E402
     unicycle_action_set,
 )
 
-K = DEFAULT.world.max_humans_observed
-
-
-def random_obs(rng, B, K=K, observed=None):
-    """Flat robot observations with `observed[b]` pedestrians in the first slots (the rest padding: zeros, mask 0)."""
-    obs = np.zeros((B, observation_dim(K)), np.float32)
-    obs[:, 0] = rng.uniform(0, 1, B)
-    obs[:, 1] = rng.uniform(-1, 1, B)
-    th = rng.uniform(-math.pi, math.pi, B)
-    obs[:, 2], obs[:, 3] = np.cos(th), np.sin(th)
-    obs[:, 4:6] = rng.uniform(-6, 6, (B, 2))
-    observed = rng.integers(0, K + 1, B) if observed is None else np.asarray(observed)
-    parts = split_observation(obs)
-    for b in range(B):
-        n = int(observed[b])
-        parts.humans[b, :n, 0:2] = rng.uniform(-5, 5, (n, 2))
-        parts.humans[b, :n, 2:4] = rng.uniform(-1.5, 1.5, (n, 2))
-        parts.mask[b, :n] = 1.0
-    return obs
-
-
-def garble_padding(rng, obs):
-    out = obs.copy()
-    parts = split_observation(out)
-    pad = parts.mask < 0.5
-    parts.humans[pad] = rng.uniform(-50, 50, (int(pad.sum()), 4))
-    return out
+from obs_helpers import K, garble_padding, random_obs  # noqa: E402
 
 
 @pytest.fixture(scope="module")

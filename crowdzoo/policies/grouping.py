@@ -105,18 +105,24 @@ def neighbour_matrix(pos: np.ndarray, vel: np.ndarray, cfg: GroupingConfig = DEF
     _check_cfg(cfg)
     pos = _points("pos", pos)
     vel = _points("vel", vel, pos.shape[0])
-    speed = np.hypot(vel[:, 0], vel[:, 1])
-    heading = np.arctan2(vel[:, 1], vel[:, 0])
-    static = speed < cfg.static_speed
-    diff = pos[:, None, :] - pos[None, :, :]
-    close = np.hypot(diff[..., 0], diff[..., 1]) < cfg.eps_position
-    aligned = np.abs(_wrap(heading[:, None] - heading[None, :])) < cfg.eps_heading
-    similar = np.abs(speed[:, None] - speed[None, :]) < cfg.eps_speed
-    moving_pair = ~static[:, None] & ~static[None, :]
-    static_pair = static[:, None] & static[None, :]
-    nb = close & ((moving_pair & aligned & similar) | static_pair)
+    nb, _ = _neighbours(pos, vel, cfg)
     np.fill_diagonal(nb, True)
     return nb
+
+
+def _neighbours(pos: np.ndarray, vel: np.ndarray, cfg: GroupingConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The neighbour relation over the last two axes of (..., N, 2) positions and velocities (no validation;
+    the diagonal as the thresholds give it). Returns ((..., N, N) bool, (..., N) speeds)."""
+    speed = np.hypot(vel[..., 0], vel[..., 1])
+    heading = np.arctan2(vel[..., 1], vel[..., 0])
+    static = speed < cfg.static_speed
+    diff = pos[..., :, None, :] - pos[..., None, :, :]
+    close = np.hypot(diff[..., 0], diff[..., 1]) < cfg.eps_position
+    aligned = np.abs(_wrap(heading[..., :, None] - heading[..., None, :])) < cfg.eps_heading
+    similar = np.abs(speed[..., :, None] - speed[..., None, :]) < cfg.eps_speed
+    moving_pair = ~static[..., :, None] & ~static[..., None, :]
+    static_pair = static[..., :, None] & static[..., None, :]
+    return close & ((moving_pair & aligned & similar) | static_pair), speed
 
 
 def _components(nb):
@@ -406,16 +412,8 @@ def follow_scores(
     out = np.zeros(B)
     if K == 0 or not m.any():
         return out
-    speed = np.hypot(hv[..., 0], hv[..., 1])
-    heading = np.arctan2(hv[..., 1], hv[..., 0])
-    static = speed < cfg.static_speed
-    diff = hp[:, :, None, :] - hp[:, None, :, :]
-    close = np.hypot(diff[..., 0], diff[..., 1]) < cfg.eps_position
-    aligned = np.abs(_wrap(heading[:, :, None] - heading[:, None, :])) < cfg.eps_heading
-    similar = np.abs(speed[:, :, None] - speed[:, None, :]) < cfg.eps_speed
-    moving = ~static[:, :, None] & ~static[:, None, :]
-    both_static = static[:, :, None] & static[:, None, :]
-    nb = close & ((moving & aligned & similar) | both_static) & m[:, :, None] & m[:, None, :]
+    nb, speed = _neighbours(hp, hv, cfg)
+    nb &= m[:, :, None] & m[:, None, :]
     b, i, j = np.nonzero(nb)
     n = B * K
     graph = csr_matrix((np.ones(b.size, np.int8), (b * K + i, b * K + j)), shape=(n, n))
