@@ -10,9 +10,14 @@ On the same test episodes (default: the first 20 synthetic test episodes, MPC ba
   (0 → 1 m/s), and heading errors from turn-rate transients are never corrected.
 * **closed loop**: each backend runs its own policy loop (`MujocoWorld` vs `World`); the pedestrians are the
   backend's own (in the online setting they react to the robot each backend simulates).
-* both again with the policy's commands **rate-limited** (`RateLimited`, ``--rate-fraction`` of the robot's
-  documented accelerations per step, default 1/4): commands the torque-limited robot can follow, which shows
-  how much of the gap is the kinematic unicycle's unbounded acceleration.
+* **1 mm nudge**: the kinematic world against itself with the robot started 1 mm aside (`nudged`), the floor
+  under any closed-loop figure: the sampling MPC's choice among plans is discontinuous, so runs that differ by
+  a millimetre can part by metres.
+
+All of it runs for each ``--robot``: ``paper`` (HiCrowd's ideal unicycle, `DEFAULT`) and ``accel-limited``
+(`crowdzoo.config.ACCEL_LIMITED_ROBOT`: both worlds and the MPC keep to 0.5 m/s² and 3 rad/s², commands the
+torque-limited robot can follow). ``--rate-fraction`` also runs the paper robot's MPC with its output
+rate-limited after the fact (`RateLimited`), for comparison.
 
 Per episode: RMS and max of the time-aligned position error |p_mujoco(t) − p_kinematic(t)| over the steps both
 runs have, the RMS *path* deviation (distance from each MuJoCo position to the kinematic path's polyline, which
@@ -45,7 +50,7 @@ _HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.getcwd()) != _HERE]
 sys.path.insert(0, os.path.dirname(_HERE))
 
-from crowdzoo.config import DEFAULT  # noqa: E402
+from crowdzoo.config import DEFAULT, ROBOTS  # noqa: E402
 
 GOAL_RMS_M = 0.05
 """Anchor: RMS position error (m) over a 20 s episode."""
@@ -183,30 +188,50 @@ class RateLimited:
         return prev + np.clip(np.asarray(self.inner.act(obs), np.float64) - prev, -self.step, self.step)
 
 
-def sim2sim(episodes, *, setting: str, policy_name: str = "mpc", rate_fraction: float | None = None) -> dict:
+def robot_config(name: str):
+    """`DEFAULT` with the robot `name` of `crowdzoo.config.ROBOTS` ("paper" or "accel-limited")."""
+    from crowdzoo.config import with_robot
+
+    return with_robot(name)
+
+
+def nudged(episodes, metres: float = 1e-3):
+    """The episodes with the robot starting `metres` further along +x: a perturbation far below anything a
+    physics engine changes, to measure how far the policy's own closed loop drifts from a 1 mm difference."""
+    return [dataclasses.replace(ep, robot_start=np.asarray(ep.robot_start, float) + [metres, 0.0]) for ep in episodes]
+
+
+def sim2sim(episodes, *, setting: str, policy_name: str = "mpc", rate_fraction: float | None = None,
+            config=DEFAULT, noise_floor: bool = True) -> dict:
     from crowdzoo.policies.base import make_policy
 
     def make():
-        p = make_policy(policy_name)
+        p = make_policy(policy_name, config=config)
         return p if rate_fraction is None else RateLimited(p, rate_fraction)
 
     human_policy = {"online": "orca", "offline": "replay"}[setting]
-    kin = closed_loop(make(), episodes, backend="kinematic", human_policy=human_policy)
-    mj = closed_loop(make(), episodes, backend="mujoco", human_policy=human_policy)
+    kin = closed_loop(make(), episodes, backend="kinematic", human_policy=human_policy, config=config)
+    mj = closed_loop(make(), episodes, backend="mujoco", human_policy=human_policy, config=config)
+    kin2 = (closed_loop(make(), nudged(episodes), backend="kinematic", human_policy=human_policy, config=config)
+            if noise_floor else [None] * len(kin))
     rows = []
-    for k, m in zip(kin, mj):
-        ol = open_loop(k)
+    for k, m, k2 in zip(kin, mj, kin2):
+        ol = open_loop(k, config)
         o = compare(ol["poses"], k["poses"])
         c = compare(m["poses"], k["poses"])
-        tr = tracked(k)
-        rows.append({
+        tr = tracked(k, config)
+        row = {
             "open": o, "closed": c, "tracked": compare(tr["poses"], k["poses"]),
             "tracked_agree": bool(tr["contact"].any()) == (k["outcome"] == "collision"),
             "open_agree": bool(ol["contact"].any()) == (k["outcome"] == "collision"),
             "closed_agree": (m["outcome"] == "collision") == (k["outcome"] == "collision"),
             "kin_outcome": k["outcome"], "mj_outcome": m["outcome"],
             "kin_collision": k["outcome"] == "collision",
-        })
+        }
+        if k2 is not None:
+            row["nudged"] = compare(k2["poses"], k["poses"])
+            row["nudged_agree"] = (k2["outcome"] == "collision") == (k["outcome"] == "collision")
+        rows.append(row)
     return {"rows": rows}
 
 
@@ -263,6 +288,40 @@ def env_speed(num_humans: int, num_envs: int, steps: int, repeats: int, backend:
     return float(np.median(rates))
 
 
+def report(eps, *, robot: str, setting: str, args) -> None:
+    """Print one sim-to-sim table: `robot` ("paper" / "accel-limited") in `setting`."""
+    config = robot_config(robot)
+    res = sim2sim(eps, setting=setting, policy_name=args.policy, config=config)
+    rows = res["rows"]
+    rb = config.robot
+    limits = ("no acceleration limits" if not rb.accel_limited else
+              f"accelerations <= {rb.max_accel} m/s^2, {rb.max_yaw_accel} rad/s^2")
+    print(f"\nsim-to-sim, {args.policy}, {robot} robot ({limits}), synthetic test 0-{args.episodes - 1}, "
+          f"{setting} (anchor: RMS <= {100 * GOAL_RMS_M:.0f} cm over a 20 s episode)")
+    hdr = (f"{'':>22} | RMS cm med/mean | max cm med/max | path RMS cm med/mean | RMS<=5cm | "
+           f"coll. agree | s compared (median)")
+    print(hdr)
+    print("-" * len(hdr))
+    print(_summary(rows, "open"))
+    print(_summary(rows, "tracked"))
+    print(_summary(rows, "closed"))
+    print(_summary(rows, "nudged", "kinematic, 1 mm nudge"))
+    if args.rate_fraction > 0 and not rb.accel_limited:
+        rl = sim2sim(eps, setting=setting, policy_name=args.policy, rate_fraction=args.rate_fraction)["rows"]
+        print(_summary(rl, "open", f"open, rate-lim. {args.rate_fraction:g}"))
+        print(_summary(rl, "closed", f"closed, rate-lim. {args.rate_fraction:g}"))
+    kc = sum(r["kin_collision"] for r in rows)
+    mc = sum(r["mj_outcome"] == "collision" for r in rows)
+    print(f"collisions: kinematic {kc}/{len(rows)}, MuJoCo closed loop {mc}/{len(rows)}; outcomes equal in "
+          f"{sum(r['kin_outcome'] == r['mj_outcome'] for r in rows)}/{len(rows)}")
+    if args.verbose:
+        for i, r in enumerate(rows):
+            print(f"  ep {i:3d} {r['kin_outcome']:>9} {r['mj_outcome']:>9}  open rms {100 * r['open']['rms']:5.1f} "
+                  f"max {100 * r['open']['max']:5.1f} path {100 * r['open']['path_rms']:5.1f} | closed rms "
+                  f"{100 * r['closed']['rms']:5.1f} max {100 * r['closed']['max']:5.1f} path "
+                  f"{100 * r['closed']['path_rms']:5.1f}  ({r['closed']['seconds']:.1f} s)")
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--episodes", type=int, default=20)
@@ -274,8 +333,12 @@ def main(argv=None) -> None:
     p.add_argument("--speed-steps", type=int, default=300)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--verbose", action="store_true", help="one line per episode")
-    p.add_argument("--rate-fraction", type=float, default=0.25,
-                   help="also run the policy rate-limited to this fraction of the robot's accelerations (0: skip)")
+    p.add_argument("--rate-fraction", type=float, default=0.0,
+                   help="also run the paper robot's policy rate-limited to this fraction of the MuJoCo robot's "
+                        "accelerations (0: skip)")
+    p.add_argument("--robot", nargs="+", default=list(ROBOTS), choices=sorted(ROBOTS),
+                   help="paper: HiCrowd's ideal unicycle; accel-limited: crowdzoo.config.ACCEL_LIMITED_ROBOT, "
+                        "whose limits both backends and the MPC obey")
     args = p.parse_args(argv)
 
     from crowdzoo.scenarios import get_episodes
@@ -283,32 +346,9 @@ def main(argv=None) -> None:
     if not args.no_sim2sim:
         test = get_episodes("synthetic", "test")
         eps = [test[i] for i in range(args.episodes)]
-        for setting in args.setting:
-            res = sim2sim(eps, setting=setting, policy_name=args.policy)
-            rows = res["rows"]
-            print(f"\nsim-to-sim, {args.policy}, synthetic test 0-{args.episodes - 1}, {setting} "
-                  f"(anchor: RMS <= {100 * GOAL_RMS_M:.0f} cm over a 20 s episode)")
-            hdr = (f"{'':>22} | RMS cm med/mean | max cm med/max | path RMS cm med/mean | RMS<=5cm | "
-                   f"coll. agree | s compared (median)")
-            print(hdr)
-            print("-" * len(hdr))
-            print(_summary(rows, "open"))
-            print(_summary(rows, "tracked"))
-            print(_summary(rows, "closed"))
-            if args.rate_fraction > 0:
-                rl = sim2sim(eps, setting=setting, policy_name=args.policy, rate_fraction=args.rate_fraction)["rows"]
-                print(_summary(rl, "open", f"open, rate-lim. {args.rate_fraction:g}"))
-                print(_summary(rl, "closed", f"closed, rate-lim. {args.rate_fraction:g}"))
-            kc = sum(r["kin_collision"] for r in rows)
-            mc = sum(r["mj_outcome"] == "collision" for r in rows)
-            print(f"collisions: kinematic {kc}/{len(rows)}, MuJoCo closed loop {mc}/{len(rows)}; outcomes equal in "
-                  f"{sum(r['kin_outcome'] == r['mj_outcome'] for r in rows)}/{len(rows)}")
-            if args.verbose:
-                for i, r in enumerate(rows):
-                    print(f"  ep {i:3d} {r['kin_outcome']:>9} {r['mj_outcome']:>9}  open rms {100 * r['open']['rms']:5.1f} "
-                          f"max {100 * r['open']['max']:5.1f} path {100 * r['open']['path_rms']:5.1f} | closed rms "
-                          f"{100 * r['closed']['rms']:5.1f} max {100 * r['closed']['max']:5.1f} path "
-                          f"{100 * r['closed']['path_rms']:5.1f}  ({r['closed']['seconds']:.1f} s)")
+        for robot in args.robot:
+            for setting in args.setting:
+                report(eps, robot=robot, setting=setting, args=args)
 
     if not args.no_speed:
         print(f"\nenv-level control steps/s, crowdzoo.vector_env (online ORCA pedestrians, autoreset), "

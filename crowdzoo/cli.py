@@ -24,6 +24,20 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backend", default="kinematic", choices=["kinematic", "mujoco"])
 
 
+def _add_robot(p: argparse.ArgumentParser) -> None:
+    from crowdzoo.config import ROBOTS
+
+    p.add_argument("--robot", default="paper", choices=sorted(ROBOTS),
+                   help="paper: HiCrowd's ideal unicycle; accel-limited: crowdzoo.config.ACCEL_LIMITED_ROBOT "
+                        "(0.5 m/s^2, 3 rad/s^2), obeyed by both backends and the MPC")
+
+
+def _config(args):
+    from crowdzoo.config import with_robot
+
+    return with_robot(getattr(args, "robot", "paper"))
+
+
 def cmd_eval(args) -> int:
     from crowdzoo.eval.metrics import format_table
     from crowdzoo.eval.runner import evaluate
@@ -34,8 +48,9 @@ def cmd_eval(args) -> int:
     subset = episodes[:n] if isinstance(episodes[:n], list) else [episodes[i] for i in range(n)]
     policy = make_policy(args.policy, **_policy_kwargs(args))
     result = evaluate(policy, subset, human_policy=SETTINGS[args.setting], backend=args.backend,
-                      num_envs=args.num_envs, progress=not args.quiet)
-    title = f"{args.policy} on {args.dataset} ({args.setting}, {n} test episodes, {args.backend})"
+                      config=_config(args), num_envs=args.num_envs, progress=not args.quiet)
+    robot = "" if getattr(args, "robot", "paper") == "paper" else f", {args.robot} robot"
+    title = f"{args.policy} on {args.dataset} ({args.setting}, {n} test episodes, {args.backend}{robot})"
     print(format_table({args.policy: result.metrics}, title))
     if args.json:
         out = {
@@ -43,6 +58,7 @@ def cmd_eval(args) -> int:
             "dataset": args.dataset,
             "setting": args.setting,
             "backend": args.backend,
+            "robot": getattr(args, "robot", "paper"),
             "episodes": n,
             "metrics": result.metrics,
             "records": [r.to_json() for r in result.records],
@@ -54,7 +70,18 @@ def cmd_eval(args) -> int:
 
 
 def _policy_kwargs(args) -> dict:
+    import inspect
+
+    from crowdzoo.policies.base import policy_factory
+
     kw = {}
+    if getattr(args, "robot", "paper") != "paper":
+        try:
+            takes_config = "config" in inspect.signature(policy_factory(args.policy)).parameters
+        except (TypeError, ValueError):
+            takes_config = False
+        if takes_config:  # planners that know the robot plan within its limits; the world enforces them for all
+            kw["config"] = _config(args)
     if getattr(args, "checkpoint", None):
         kw["checkpoint"] = args.checkpoint
     if args.policy in ("hicrowd", "sarl", "crowdattn"):
@@ -71,7 +98,8 @@ def cmd_render(args) -> int:
     from crowdzoo.viz.video import write_video
 
     env = crowdzoo.parallel_env(dataset=args.dataset, human_policy=SETTINGS[args.setting], split="test",
-                                data_dir=args.data_dir, render_mode="rgb_array", backend=args.backend)
+                                data_dir=args.data_dir, render_mode="rgb_array", backend=args.backend,
+                                config=_config(args))
     policy = make_policy(args.policy, **_policy_kwargs(args))
     obs, _ = env.reset(options={"episode": args.episode})
     policy.reset(np.arange(1))
@@ -98,7 +126,8 @@ def cmd_figure(args) -> int:
     for name in args.policies.split(","):
         args.policy = name
         runs[_DISPLAY.get(name, name)] = run_episode(make_policy(name, **_policy_kwargs(args)), episode,
-                                                     human_policy=SETTINGS[args.setting], backend=args.backend)
+                                                     human_policy=SETTINGS[args.setting], backend=args.backend,
+                                                     config=_config(args))
     out = comparison_figure(runs, episode, args.out, snapshots=args.snapshots,
                             title=f"{episode.name} ({args.setting})")
     print(f"wrote {out}: " + ", ".join(f"{k} {r.outcome}" for k, r in runs.items()))
@@ -164,6 +193,7 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("eval", help="evaluate a robot policy on a test set and print the metrics table")
     e.add_argument("--policy", required=True)
     _add_common(e)
+    _add_robot(e)
     e.add_argument("--episodes", type=int, default=None, help="first N test episodes (default: all)")
     e.add_argument("--seed", type=int, default=0, help="seed of stochastic policies")
     e.add_argument("--json", default=None, help="write metrics and per-episode records here")
@@ -175,6 +205,7 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("render", help="write one test episode as a GIF or MP4")
     r.add_argument("--policy", default="orca")
     _add_common(r)
+    _add_robot(r)
     r.add_argument("--episode", type=int, default=0)
     r.add_argument("--out", default=None, help="output .gif or .mp4")
     r.add_argument("--fps", type=int, default=10)
@@ -184,6 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
     f = sub.add_parser("figure", help="one test episode run by several methods side by side (HiCrowd Fig. 3)")
     f.add_argument("--policies", default="hicrowd,mpc,orca", help="comma-separated policy names")
     _add_common(f)
+    _add_robot(f)
     f.add_argument("--episode", type=int, default=0)
     f.add_argument("--snapshots", type=int, default=4)
     f.add_argument("--out", default="comparison.png")

@@ -58,6 +58,24 @@ class RobotConfig(_Config):
     """Maximum turn rate |ω| (rad/s). HiCrowd: |ω| ≤ 3.14 rad/s."""
     radius: float = 0.25
     """Robot body radius (m), used when pedestrians avoid it with ORCA and for drawing."""
+    max_accel: float | None = None
+    """Largest |Δv| per second (m/s²) the robot's drive accepts, or None: HiCrowd's ideal unicycle takes any
+    (v, ω) at once. When set, both backends move each step's command at most max_accel·dt from the previous
+    one (the acceleration limits of a base controller, such as ROS's diff_drive_controller), and the MPC plans
+    within that limit. `ACCEL_LIMITED_ROBOT` is a documented set."""
+    max_yaw_accel: float | None = None
+    """Largest |Δω| per second (rad/s²), or None (no limit); see `max_accel`."""
+
+    def __post_init__(self) -> None:
+        for name in ("max_accel", "max_yaw_accel"):
+            a = getattr(self, name)
+            if a is not None and not (isinstance(a, (int, float)) and math.isfinite(a) and a > 0):
+                raise ValueError(f"RobotConfig.{name} must be None or a positive finite number, got {a!r}")
+
+    @property
+    def accel_limited(self) -> bool:
+        """True when either acceleration limit is set."""
+        return self.max_accel is not None or self.max_yaw_accel is not None
 
 
 @dataclass(frozen=True)
@@ -187,3 +205,20 @@ class Config(_Config):
 
 DEFAULT = Config()
 """The paper's configuration."""
+
+ACCEL_LIMITED_ROBOT = RobotConfig(max_accel=0.5, max_yaw_accel=3.0)
+"""HiCrowd's robot with a real base's acceleration limits: 0.5 m/s² and 3 rad/s² (0 → 1 m/s in 2 s,
+0 → 3.14 rad/s in about 1 s). These lie within a quarter of what the MuJoCo robot's wheels can deliver
+(`crowdzoo.mujoco.constants`: 2.2 m/s², 13.3 rad/s²), the margin that lets it follow the kinematic unicycle's
+steps (`benchmarks/sim2sim.py`), and near a Pioneer 3-DX's factory defaults (0.3 m/s², 1.75 rad/s²). Use it as
+``DEFAULT.replace(robot=ACCEL_LIMITED_ROBOT)``."""
+
+ROBOTS = {"paper": DEFAULT.robot, "accel-limited": ACCEL_LIMITED_ROBOT}
+"""Named robots for the command line's ``--robot`` (`crowdzoo eval`, `render`, `figure`, `rollout`)."""
+
+
+def with_robot(name: str, config: Config = DEFAULT) -> Config:
+    """`config` with the robot named `name` (a key of `ROBOTS`)."""
+    if name not in ROBOTS:
+        raise ValueError(f"unknown robot {name!r}; valid robots are {sorted(ROBOTS)}")
+    return config.replace(robot=ROBOTS[name])

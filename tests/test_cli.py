@@ -78,3 +78,15 @@ def test_missing_data_error(tmp_path, capsys):
                  "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "CROWDZOO_DATA" in err and "--data-dir" in err
+
+
+def test_eval_with_the_acceleration_limited_robot(tmp_path, capsys):
+    """--robot accel-limited runs and is named in the table and the JSON; an unknown robot is refused."""
+    out = tmp_path / "m.json"
+    assert main(["eval", "--policy", "mpc", "--robot", "accel-limited", "--episodes", "2", "--json", str(out),
+                 "--quiet", "--num-envs", "2"]) == 0
+    assert "accel-limited robot" in capsys.readouterr().out
+    data = json.loads(out.read_text())
+    assert data["robot"] == "accel-limited" and data["episodes"] == 2
+    with pytest.raises(SystemExit):
+        main(["eval", "--policy", "mpc", "--robot", "rocket"])

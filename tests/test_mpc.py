@@ -418,3 +418,65 @@ def test_nearest_safety_counts_only_the_closest_pedestrian():
         assert ja[0] <= a.evaluate(cb[:, None], follow, hp, hv, mask)[0, 0] + 1e-12
     with pytest.raises(ValueError, match="valid values"):
         SamplingMPC(safety="closest")
+
+
+# --------------------------------------------------------------------------------------------- acceleration limits
+LIMITED = RobotConfig(max_accel=0.5, max_yaw_accel=3.0)
+
+
+def test_acceleration_limited_plans_ramp_from_the_current_control():
+    """Every planned step changes (v, ω) by at most (max_accel, max_yaw_accel) · dt, starting from prev_control,
+    and the plan's path and cost are those of its own controls."""
+    m = SamplingMPC(robot=LIMITED)
+    rng = np.random.default_rng(21)
+    B = 24
+    follow, hp, hv, mask = random_scene(rng, B, 10)
+    follow[:4] = [(-3.0, 0.01), (-3.0, -0.01), (0.0, 4.0), (6.0, 0.0)]  # behind, hard left, far ahead
+    prev = np.stack([rng.uniform(0, 1, B), rng.uniform(-3.14, 3.14, B)], axis=-1)
+    ctrl, path, cost = m.plan(follow, hp, hv, mask, prev)
+    steps = np.diff(np.concatenate([prev[:, None], ctrl], axis=1), axis=1)  # (B, H, 2)
+    tol = 1e-12
+    assert np.all(np.abs(steps[..., 0]) <= 0.5 * DT + tol)
+    assert np.all(np.abs(steps[..., 1]) <= 3.0 * DT + tol)
+    np.testing.assert_array_equal(path, unicycle_rollout(ctrl, DT))
+    np.testing.assert_allclose(cost, m.evaluate(ctrl[:, None], follow, hp, hv, mask, prev)[:, 0], rtol=1e-12)
+    # the limits bind: from a standstill, for a point hard left, it speeds up and turns as fast as allowed
+    still = np.zeros((1, 2))
+    first = m.plan(np.array([[0.0, 3.0]]), *no_humans(), still)[0][0]
+    np.testing.assert_allclose(first[:, 0], 0.5 * DT * np.arange(1, m.horizon + 1), rtol=1e-12)
+    np.testing.assert_allclose(first[:, 1], 3.0 * DT * np.arange(1, m.horizon + 1), rtol=1e-12)
+    free = SamplingMPC().plan(np.array([[0.0, 3.0]]), *no_humans(), still)[0][0]
+    assert free[0, 1] > 3.0 * DT  # the paper's unicycle turns at once
+
+
+def test_acceleration_limited_is_not_worse_than_its_82_ramps():
+    """The limited solver's cost is at most that of the best of the 82 public arcs, each ramped into from prev."""
+    m = SamplingMPC(robot=LIMITED)
+    rng = np.random.default_rng(22)
+    follow, hp, hv, mask = random_scene(rng, 8, 10)
+    prev = np.stack([rng.uniform(0, 1, 8), rng.uniform(-2, 2, 8)], axis=-1)
+    arcs = hicrowd_arc_grid(ROBOT)
+    ramps = np.empty((8, len(arcs), m.horizon, 2))
+    step = np.array([0.5 * DT, 3.0 * DT])
+    for b in range(8):
+        u = np.broadcast_to(prev[b], arcs.shape)  # (82, 2): every arc's ramp starts at the current control
+        for t in range(m.horizon):
+            u = np.clip(arcs, u - step, u + step)
+            ramps[b, :, t] = u
+    best_ramp = m.evaluate(ramps, follow, hp, hv, mask, prev).min(axis=1)
+    cost = m.plan(follow, hp, hv, mask, prev)[2]
+    assert np.all(cost <= best_ramp + 1e-9)
+
+
+def test_acceleration_limited_needs_the_current_control_and_batches_exactly():
+    m = SamplingMPC(robot=LIMITED)
+    rng = np.random.default_rng(23)
+    follow, hp, hv, mask = random_scene(rng, 5, 8)
+    with pytest.raises(ValueError, match="prev_control"):
+        m.plan(follow, hp, hv, mask)
+    prev = np.stack([rng.uniform(0, 1, 5), rng.uniform(-3, 3, 5)], axis=-1)
+    batch = m.plan(follow, hp, hv, mask, prev)
+    for b in range(5):
+        single = m.plan(follow[b : b + 1], hp[b : b + 1], hv[b : b + 1], mask[b : b + 1], prev[b : b + 1])
+        for x, y in zip(batch, single):
+            assert np.array_equal(x[b : b + 1], y)

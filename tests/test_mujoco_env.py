@@ -213,24 +213,49 @@ def _load_sim2sim():
 
 
 @needs_mujoco
-def test_open_loop_tracks_kinematic_path_when_commands_are_feasible():
-    """MPC commands limited to 1/4 of the robot's accelerations, replayed in MuJoCo, stay within 10 cm RMS of
-    the kinematic path; the raw MPC's step commands (turning at 3.14 rad/s from rest) cannot be followed."""
+def test_open_loop_tracks_kinematic_path_with_acceleration_limits():
+    """The issue's sim-to-sim check: the MPC baseline's commands for the acceleration-limited robot
+    (`ACCEL_LIMITED_ROBOT`, obeyed by the MPC and both worlds), replayed in MuJoCo among the same pedestrians,
+    stay within 5 cm RMS of the kinematic path over whole (> 15 s) episodes. The paper's ideal unicycle's
+    commands (turning at 3.14 rad/s from rest) cannot be followed by wheels with a torque limit."""
     s2s = _load_sim2sim()
+    from crowdzoo.config import ACCEL_LIMITED_ROBOT
     from crowdzoo.policies.base import make_policy
     from crowdzoo.scenarios import get_episodes
 
+    cfg = DEFAULT.replace(robot=ACCEL_LIMITED_ROBOT)
     test = get_episodes("synthetic", "test")
-    eps = [test[i] for i in (1, 10)]
-    feasible = s2s.closed_loop(s2s.RateLimited(make_policy("mpc"), 0.25), eps, backend="kinematic",
-                               human_policy="replay")
+    eps = [test[i] for i in (0, 1)]
+    feasible = s2s.closed_loop(make_policy("mpc", config=cfg), eps, backend="kinematic", human_policy="replay",
+                               config=cfg)
     raw = s2s.closed_loop(make_policy("mpc"), eps, backend="kinematic", human_policy="replay")
     for f, r in zip(feasible, raw):
-        assert len(f["poses"]) > 50
-        good = s2s.compare(s2s.open_loop(f)["poses"], f["poses"])
+        assert len(f["poses"]) > 150
+        steps = np.abs(np.diff(np.concatenate([np.zeros((1, 2)), f["controls"]]), axis=0))
+        assert steps[:, 0].max() <= 0.5 * WORLD.dt + 1e-9 and steps[:, 1].max() <= 3.0 * WORLD.dt + 1e-9
+        good = s2s.compare(s2s.open_loop(f, cfg)["poses"], f["poses"])
         bad = s2s.compare(s2s.open_loop(r)["poses"], r["poses"])
-        assert good["rms"] < 0.10 and good["path_rms"] < 0.10
-        assert bad["rms"] > 2 * good["rms"]
+        assert good["rms"] <= s2s.GOAL_RMS_M and good["path_rms"] <= s2s.GOAL_RMS_M
+        assert bad["rms"] > 4 * good["rms"]
+
+
+@needs_mujoco
+def test_acceleration_limits_apply_in_both_backends():
+    """With `RobotConfig.max_accel` / `max_yaw_accel` both worlds execute the same limited command."""
+    from crowdzoo.config import ACCEL_LIMITED_ROBOT
+
+    cfg = DEFAULT.replace(robot=ACCEL_LIMITED_ROBOT)
+    controls = {}
+    for backend in ("kinematic", "mujoco"):
+        env = crowdzoo.parallel_env(backend=backend, human_policy="replay", episodes=[_fast_crossing(80)], config=cfg)
+        env.reset(options={"episode": 0})
+        seen = []
+        for _ in range(4):
+            env.world.step(np.array([[1.0, -3.14]]))
+            seen.append(env.world.robot_control[0].copy())
+        controls[backend] = np.array(seen)
+    np.testing.assert_array_equal(controls["kinematic"], controls["mujoco"])
+    np.testing.assert_allclose(controls["mujoco"], [[0.05 * k, -0.3 * k] for k in range(1, 5)], rtol=1e-12)
 
 
 # ------------------------------------------------------------------------------------------ rollout command

@@ -86,8 +86,8 @@ def test_commands_are_clipped_to_robot_limits(empty_sim):
 def test_tracks_exact_unicycle_arc(empty_sim, v, omega):
     """After a 1 s transient, 3 s of constant (v, ω) follow the kinematic world's exact arc within 5 cm / 0.05 rad.
 
-    The residual comes from the servos' 0.1–0.6 % steady-state speed error (sideways creep of the soft tyre
-    contact under the centripetal load when turning while driving).
+    The residual is the servos' lag in the first steps and their steady-state speed error (up to 0.2 %, at
+    v_max and ω_max together, where the tyres slip a little under the centripetal load).
     """
     empty_sim.reset(np.array([0.3, -0.2, 0.7]), *NO_HUMANS)
     start = _drive(empty_sim, v, omega, round(1.0 / WORLD.dt))[-1].pose

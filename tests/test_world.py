@@ -207,3 +207,40 @@ def test_invalid_episode_rejected_where_made():
         Episode(**{**kw, "robot_goal": np.array([np.nan, 0.0])})
     with pytest.raises(ValueError, match="time limit needs"):
         Episode(**{**kw, "time_limit": 100.0})
+
+
+# ---------------------------------------------------------------- acceleration limits
+def test_acceleration_limits_ramp_the_command():
+    """With RobotConfig.max_accel / max_yaw_accel the world moves its control at most a·dt per step towards the
+    command (per channel; None leaves a channel free); the paper's unicycle takes the command at once."""
+    from crowdzoo.config import ACCEL_LIMITED_ROBOT
+    from crowdzoo.core.robot import limit_acceleration
+
+    ep = static_episode([[0.0, 9.0]], goal=(9.0, 0.0))
+    for robot, expect in (
+        (DEFAULT.robot, lambda k: (1.0, -3.14)),
+        (ACCEL_LIMITED_ROBOT, lambda k: (min(0.05 * k, 1.0), max(-0.3 * k, -3.14))),
+        (DEFAULT.robot.replace(max_yaw_accel=3.0), lambda k: (1.0, max(-0.3 * k, -3.14))),
+    ):
+        w = World(1, make_behaviour("replay"), DEFAULT.replace(robot=robot))
+        w.reset([ep])
+        for k in range(1, 14):
+            w.step(np.array([[1.0, -3.14]]))
+            np.testing.assert_allclose(w.robot_control[0], expect(k), rtol=1e-12, atol=1e-15)
+    # and back down, from wherever it is, and per env
+    prev = np.array([[1.0, 3.0], [0.2, -1.0]])
+    out = limit_acceleration(np.array([[0.0, -3.0], [0.2, -1.0]]), prev, ACCEL_LIMITED_ROBOT, 0.1)
+    np.testing.assert_allclose(out, [[0.95, 2.7], [0.2, -1.0]])
+    cmd = np.array([[0.3, 0.4]])
+    assert limit_acceleration(cmd, prev[:1], DEFAULT.robot, 0.1) is cmd
+
+
+def test_acceleration_limit_config_is_validated():
+    from crowdzoo.config import RobotConfig
+
+    for bad in (0.0, -1.0, float("inf"), float("nan"), "fast"):
+        with pytest.raises(ValueError, match="max_accel"):
+            RobotConfig(max_accel=bad)
+    assert not RobotConfig().accel_limited and RobotConfig(max_yaw_accel=1.0).accel_limited
+    r = RobotConfig(max_accel=0.5, max_yaw_accel=3.0)
+    assert RobotConfig.from_dict(r.to_dict()) == r

@@ -11,7 +11,7 @@
                 inertia reflected through the gearbox). Each wheel collides through a sphere of radius r: one
                 rolling contact point per wheel, so turning in place does not scrub a flat tyre.
     casters     two frictionless spheres (condim 1, radius 0.03 m, 0.1 kg), front and back, fixed to the chassis.
-    actuators   velocity servos on the wheel joints: torque = kv (omega_target - omega), kv = 5 N m s/rad,
+    actuators   velocity servos on the wheel joints: torque = kv (omega_target - omega), kv = 3 N m s/rad,
                 clipped to forcerange = +-2 N m; targets clipped to ctrlrange = +-25 rad/s (about 240 rpm).
                 v_max + omega_max b / 2 = 1 + 3.14 * 0.2 = 1.63 m/s needs 20.4 rad/s on the outer wheel.
 
@@ -34,12 +34,17 @@
       <geom contype="0" conaffinity="0" group="2" rgba="0.85 0.45 0.1 1"/>
       <default class="rolling">
         <!-- wheels and casters: touch the floor only -->
-        <geom contype="2" conaffinity="1" group="3" condim="3" friction="1.0 0.005 0.0001" rgba="0.2 0.2 0.2 0.4"/>
+        <!-- stiff contact (solref 0.01 s = 2 physics steps, solimp 0.99-0.999): a rubber tyre on a hard floor
+             sinks about 0.01 mm, so the rolling radius is r within 0.01 % (MuJoCo's default softness sinks it
+             0.1 %, and the robot then drives 0.1 % short and turns up to 0.7 % short) -->
+        <geom contype="2" conaffinity="1" group="3" condim="3" friction="1.0 0.005 0.0001" priority="1" solref="0.01 1"
+              solimp="0.99 0.999 0.0001" rgba="0.2 0.2 0.2 0.4"/>
       </default>
       <default class="caster">
         <!-- frictionless point contact; priority 1 so its condim 1 / zero friction win over the floor's
              (MuJoCo otherwise takes the larger condim and friction of the two geoms) -->
         <geom type="sphere" size="0.03" contype="2" conaffinity="1" condim="1" friction="0 0 0" priority="1" mass="0.1"
+              solref="0.01 1" solimp="0.99 0.999 0.0001"
               group="2" rgba="0.6 0.6 0.6 1"/>
       </default>
       <default class="wheel_visual">
@@ -77,7 +82,7 @@
 
   <actuator>
     <!-- velocity servos: torque = kv (ctrl - qvel), |torque| <= 2 N m, |ctrl| <= 25 rad/s -->
-    <velocity name="left_wheel_speed" joint="left_wheel" kv="5" ctrlrange="-25 25" forcerange="-2 2"/>
-    <velocity name="right_wheel_speed" joint="right_wheel" kv="5" ctrlrange="-25 25" forcerange="-2 2"/>
+    <velocity name="left_wheel_speed" joint="left_wheel" kv="3" ctrlrange="-25 25" forcerange="-2 2"/>
+    <velocity name="right_wheel_speed" joint="right_wheel" kv="3" ctrlrange="-25 25" forcerange="-2 2"/>
   </actuator>
 </mujoco>

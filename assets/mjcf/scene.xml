@@ -5,7 +5,7 @@
   pedestrian for the crowd size of the episode, plus one robot-pedestrian contact sensor each, and sets the
   physics time step.
 
-  Integrator: implicitfast, so the stiff wheel velocity servos (kv = 5 N m s/rad on a light wheel) are
+  Integrator: implicitfast, so the stiff wheel velocity servos (kv = 3 N m s/rad on a light wheel) are
   integrated implicitly and stay stable at the 5 ms default step.
   Floor: contype 1 conaffinity 2 (touches the robot's wheels and casters only).
 -->

@@ -33,9 +33,15 @@ bit for bit):
    linear over the horizon, in antithetic pairs), scaled down each iteration and clipped to the unicycle
    limits; the best of each round becomes the next centre.
 
+Acceleration limits. For a robot with `RobotConfig.max_accel` / ``max_yaw_accel`` (None by default: the
+paper's unicycle changes (v, ω) at once) every sequence above is a *target*: the plan starts from the current
+control (``prev_control``, then required) and moves each step at most max_accel·dt and max_yaw_accel·dt
+towards it, which is what the world then executes (`crowdzoo.core.robot.limit_acceleration`). The 82 arcs
+become ramps into those arcs, the same candidate count.
+
 Because the candidate set contains the public code's 82 arcs and refinement only accepts strict
-improvements, the returned cost is never above the 82-arc solver's. Candidates are scored with an exact
-branch-and-bound: J_safe is a sum of positive terms, so a candidate is dropped as soon as its partial sum
+improvements, the returned cost is never above the 82-arc solver's (with acceleration limits: the 82 ramps).
+Candidates are scored with an exact branch-and-bound: J_safe is a sum of positive terms, so a candidate is dropped as soon as its partial sum
 reaches the best cost so far; the best candidate is always scored in full. Two-segment candidates that share
 their first segment share its partial sums too. Neither shortcut changes a single bit of the result.
 
@@ -355,10 +361,24 @@ def _evaluate_kernel(controls, follow, hp, hv, mask, prev, has_prev, dt, beta_po
             )
 
 
+@numba.njit(cache=True, inline="always")
+def _ramp(target, v0, w0, dv, dw, v_min, v_max, w_max, out):
+    """out (H, 2): from (v0, ω0), each step moves at most (dv, dw) towards target (H, 2), within the limits."""
+    v = v0
+    w = w0
+    for t in range(target.shape[0]):
+        v = min(max(target[t, 0], v - dv), v + dv)
+        w = min(max(target[t, 1], w - dw), w + dw)
+        v = min(max(v, v_min), v_max)
+        w = min(max(w, -w_max), w_max)
+        out[t, 0] = v
+        out[t, 1] = w
+
+
 @numba.njit(cache=True)
 def _solve_one(
     fx, fy, hp, hv, mask, prev, has_prev, base_ctrl, base_path, base_shared, noise, scales,
-    dt, beta_pow, d_c, nearest, w_smooth, v_min, v_max, w_max, best_ctrl, best_path,
+    dt, beta_pow, d_c, nearest, w_smooth, v_min, v_max, w_max, limited, dv, dw, best_ctrl, best_path,
 ):
     C, H = base_ctrl.shape[0], base_ctrl.shape[1]
     K = hp.shape[0]
@@ -369,12 +389,14 @@ def _solve_one(
     cand_path = np.empty((H + 1, 3))
     center = np.empty((H, 2))
     cum = np.empty(H)
+    v0 = min(max(prev[0], v_min), v_max)
+    w0 = min(max(prev[1], -w_max), w_max)
+    ramped = np.empty((H, 2))
+    ramped_path = np.empty((H + 1, 3))
 
     best = math.inf
     found = False
     if has_prev:  # warm start: the previous control held over the horizon
-        v0 = min(max(prev[0], v_min), v_max)
-        w0 = min(max(prev[1], -w_max), w_max)
         for t in range(H):
             cand[t, 0] = v0
             cand[t, 1] = w0
@@ -386,18 +408,28 @@ def _solve_one(
         found = True
     # The fixed set, with J_safe's partial sums shared along common prefixes: candidate c repeats the first
     # base_shared[c] controls of candidate c − 1, so its first partial sums are those already in `cum`.
+    # With acceleration limits each fixed sequence is a target: the plan ramps to it from the current control
+    # (`_ramp`, causal, so sequences with a common prefix still share their first controls and partial sums).
     valid = 0  # leading steps of `cum` that hold the partial sums of the current prefix
     for c in range(C):
         valid = min(valid, base_shared[c])
-        head = _follow_smooth(base_path[c], base_ctrl[c], fx, fy, w_smooth, prev, has_prev)
+        if limited:
+            _ramp(base_ctrl[c], v0, w0, dv, dw, v_min, v_max, w_max, ramped)
+            _rollout_one(ramped, 0.0, 0.0, 0.0, dt, True, ramped_path)
+            c_ctrl = ramped
+            c_path = ramped_path
+        else:
+            c_ctrl = base_ctrl[c]
+            c_path = base_path[c]
+        head = _follow_smooth(c_path, c_ctrl, fx, fy, w_smooth, prev, has_prev)
         start = valid
         safe = cum[start - 1] if start > 0 else 0.0
-        safe, done = _safe_from(base_path[c], qx, qy, n, beta_pow, d_c, nearest, start, safe, head, best, cum)
+        safe, done = _safe_from(c_path, qx, qy, n, beta_pow, d_c, nearest, start, safe, head, best, cum)
         valid = done
         if done == H and (head + safe < best or not found):  # (`not found`: keep the first even if it overflowed)
             best = head + safe
-            best_ctrl[:] = base_ctrl[c]
-            best_path[:] = base_path[c]
+            best_ctrl[:] = c_ctrl
+            best_path[:] = c_path
             found = True
 
     for it in range(scales.shape[0]):
@@ -410,6 +442,8 @@ def _solve_one(
                 w = center[t, 1] + sw * noise[p, t, 1]
                 cand[t, 0] = min(max(v, v_min), v_max)
                 cand[t, 1] = min(max(w, -w_max), w_max)
+            if limited:
+                _ramp(cand, v0, w0, dv, dw, v_min, v_max, w_max, cand)
             _rollout_one(cand, 0.0, 0.0, 0.0, dt, True, cand_path)
             cost = _sequence_cost(cand_path, cand, fx, fy, qx, qy, n, beta_pow, d_c, nearest, w_smooth, prev, has_prev,
                                   best, cum)
@@ -423,13 +457,13 @@ def _solve_one(
 @numba.njit(cache=True)
 def _solve_kernel(
     follow, hp, hv, mask, prev, has_prev, base_ctrl, base_path, base_shared, noise, scales,
-    dt, beta_pow, d_c, nearest, w_smooth, v_min, v_max, w_max, out_ctrl, out_path, out_cost,
+    dt, beta_pow, d_c, nearest, w_smooth, v_min, v_max, w_max, limited, dv, dw, out_ctrl, out_path, out_cost,
 ):
     for b in range(follow.shape[0]):
         out_cost[b] = _solve_one(
             follow[b, 0], follow[b, 1], hp[b], hv[b], mask[b], prev[b], has_prev, base_ctrl, base_path,
-            base_shared, noise, scales, dt, beta_pow, d_c, nearest, w_smooth, v_min, v_max, w_max, out_ctrl[b],
-            out_path[b],
+            base_shared, noise, scales, dt, beta_pow, d_c, nearest, w_smooth, v_min, v_max, w_max, limited, dv, dw,
+            out_ctrl[b], out_path[b],
         )
 
 
@@ -447,7 +481,8 @@ class SamplingMPC:
 
     Args:
         mpc: horizon H, discount β, collision distance d_c.
-        robot: unicycle limits v ∈ [v_min, v_max], |ω| ≤ ω_max.
+        robot: unicycle limits v ∈ [v_min, v_max], |ω| ≤ ω_max, and optional acceleration limits (plans then
+            ramp from ``prev_control``, see the module docstring).
         dt: control step (s).
         two_segment_speeds: speeds in the two-segment lattice (0 disables two-segment candidates).
         two_segment_turns: turn rates in the two-segment lattice (odd, so that ω = 0 is included).
@@ -527,6 +562,8 @@ class SamplingMPC:
         base = np.array([refine_scale[0] * (robot.v_max - robot.v_min), refine_scale[1] * robot.omega_max])
         self._scales = np.ascontiguousarray(base[None, :] * refine_decay ** np.arange(iters)[:, None])
         self._beta_pow = float(mpc.beta) ** np.arange(H, dtype=np.float64)
+        self._dv = math.inf if robot.max_accel is None else float(robot.max_accel) * self.dt
+        self._dw = math.inf if robot.max_yaw_accel is None else float(robot.max_yaw_accel) * self.dt
 
     @property
     def num_evaluations(self) -> int:
@@ -591,6 +628,11 @@ class SamplingMPC:
             cost: (B,) J of the plan (+ w_smooth S if enabled).
         """
         follow, hp, hv, mask, prev, has_prev = self._inputs(follow_point, human_pos, human_vel, human_mask, prev_control)
+        if self.robot.accel_limited and not has_prev:
+            raise ValueError(
+                "this robot has acceleration limits (RobotConfig.max_accel / max_yaw_accel), so the MPC plans from "
+                "its current control: pass prev_control, the (B, 2) (v, ω) it applied last"
+            )
         B, H = follow.shape[0], self.horizon
         ctrl = np.empty((B, H, 2))
         path = np.empty((B, H + 1, 3))
@@ -600,7 +642,7 @@ class SamplingMPC:
             follow, hp, hv, mask, prev, has_prev, self.candidates, self._candidate_paths, self._shared,
             self._noise, self._scales,
             self.dt, self._beta_pow, float(self.mpc.collision_distance), self._nearest, self.smooth_weight,
-            float(r.v_min), float(r.v_max), float(r.omega_max), ctrl, path, cost,
+            float(r.v_min), float(r.v_max), float(r.omega_max), r.accel_limited, self._dv, self._dw, ctrl, path, cost,
         )
         return ctrl, path, cost
 

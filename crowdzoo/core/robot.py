@@ -29,6 +29,23 @@ def clip_control(control: np.ndarray, robot: RobotConfig) -> np.ndarray:
     return out
 
 
+def limit_acceleration(control: np.ndarray, previous: np.ndarray, robot: RobotConfig, dt: float) -> np.ndarray:
+    """Move each command at most ``max_accel·dt`` (v) and ``max_yaw_accel·dt`` (ω) away from the previous one.
+
+    The acceleration limits of `RobotConfig` (None: that channel unlimited, HiCrowd's ideal unicycle), applied
+    per channel as a base controller does. Shapes: (B, 2), (B, 2) -> (B, 2). Returns `control` itself (not a
+    copy) when the robot has no limits.
+    """
+    if not robot.accel_limited:
+        return control
+    out = np.array(control, dtype=np.float64, copy=True)
+    for k, a in enumerate((robot.max_accel, robot.max_yaw_accel)):
+        if a is not None:
+            step = a * dt
+            out[..., k] = np.clip(out[..., k], previous[..., k] - step, previous[..., k] + step)
+    return out
+
+
 def unicycle_step(pose: np.ndarray, control: np.ndarray, dt: float) -> np.ndarray:
     """Exact arc update of the unicycle; limits are not applied here (see `clip_control`).
 

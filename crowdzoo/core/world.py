@@ -27,7 +27,7 @@ from numba import njit
 
 from crowdzoo.config import DEFAULT, Config
 from crowdzoo.core.observation import build_observation
-from crowdzoo.core.robot import arc_batch, clip_control
+from crowdzoo.core.robot import arc_batch, clip_control, limit_acceleration
 from crowdzoo.scenarios.episode import Episode
 
 
@@ -195,7 +195,8 @@ class World:
         """Advance every env that is not done by one control step.
 
         Args:
-            robot_action: (B, 2) (v, ω); out-of-range values are clipped to the unicycle limits.
+            robot_action: (B, 2) (v, ω); out-of-range values are clipped to the unicycle limits, and with
+                `RobotConfig.max_accel` / `max_yaw_accel` set, to within one step's change of the current control.
             human_pref: (B, N, 2) preferred velocities given as human actions (m/s), optional.
             human_override: (B, N) bool, where `human_pref` replaces the behaviour's own choice.
         """
@@ -207,7 +208,7 @@ class World:
         if not np.all(np.isfinite(robot_action)):
             raise ValueError("robot_action holds NaN or inf")
         live = ~self.done
-        control = clip_control(robot_action, cfg.robot)
+        control = limit_acceleration(clip_control(robot_action, cfg.robot), self.robot_control, cfg.robot, cfg.world.dt)
         new_pos, new_vel, new_active = self.humans.step(self, human_pref, human_override)
         new_pose, contact = self._move_robot(control, new_pos, new_active)
         B = self.num_envs

@@ -20,7 +20,7 @@ wheel radius r                0.08 m                     ``WHEEL_RADIUS``
 track width b                 0.40 m                     wheel-centre to wheel-centre, ``TRACK_WIDTH``
 mass                          20.2 kg                    chassis 18, wheels 2 × 1, casters 2 × 0.1
 wheel actuators               velocity servos            torque = kv (ω_target − ω), clipped
-kv                            5 N·m·s/rad                ``WHEEL_KV``
+kv                            3 N·m·s/rad                ``WHEEL_KV``
 torque limit (forcerange)     ±2 N·m per wheel           ``WHEEL_TORQUE_LIMIT``
 wheel-speed limit (ctrlrange) ±25 rad/s (≈ 240 rpm)      ``WHEEL_SPEED_LIMIT``; v_max + ω_max b/2 needs
                                                          20.4 rad/s on the outer wheel
@@ -30,10 +30,15 @@ casters                       2 frictionless spheres     r = 0.03 m, condim 1, f
 
 With these numbers the torque limit caps the robot's acceleration (``LINEAR_ACCEL_LIMIT``,
 ``YAW_ACCEL_LIMIT``; both wheels saturated at ±2 N·m): from rest it reaches v_max = 1 m/s within
-``SPEED_UP_TIME_V`` and ω_max = 3.14 rad/s within ``SPEED_UP_TIME_OMEGA`` (2 % band; the servo overshoots by
-about 1 % for v and 2 % for ω before settling). In steady state the measured (v, ω) are within 0.6 % of the
-command (the soft contact lets the wheels creep sideways under the centripetal load when turning while
-driving); `tests/test_mujoco_sim.py` measures all of this.
+``SPEED_UP_TIME_V`` and ω_max = 3.14 rad/s within ``SPEED_UP_TIME_OMEGA`` (2 % band, overshoot under
+0.1 %). In steady state the measured (v, ω) are within 0.2 % of the command (0.17 % at v_max and ω_max
+together, where the tyres carry 3 m/s² of centripetal load); `tests/test_mujoco_sim.py` measures all of this.
+
+Why kv = 3 and stiff tyre contacts: with MuJoCo's default contact softness the tyres sink 0.1 % of r and the
+robot drives up to 0.7 % short in turns, a heading drift of degrees over a 20 s episode; the stiffer contact
+(`robot.xml`) sinks 0.005 mm. A servo stiffer than kv = 3 saturates the torque limit on every small command
+step, and the two wheels then lag unequally; kv = 2–3 kept the sim-to-sim error of the acceleration-limited
+robot lowest (3.1 cm RMS against 6.0 cm at kv = 5; `benchmarks/sim2sim.py`).
 """
 
 from __future__ import annotations
@@ -111,7 +116,7 @@ WHEEL_RADIUS = 0.08
 """r (m)."""
 TRACK_WIDTH = 0.40
 """b (m): distance between the wheel centres."""
-WHEEL_KV = 5.0
+WHEEL_KV = 3.0
 """Velocity-servo gain kv (N·m·s/rad)."""
 WHEEL_TORQUE_LIMIT = 2.0
 """Actuator forcerange (N·m) per wheel; caps the acceleration (see module docstring)."""

@@ -58,6 +58,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     r.add_argument("--size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"), help="video size (pixels)")
     r.add_argument("--fps", type=int, default=10, help="video frame rate (10 = real time)")
     r.add_argument("--checkpoint", default=None, help="policy weights (learned policies)")
+    from crowdzoo.cli import _add_robot
+
+    _add_robot(r)
     r.add_argument("--seed", type=int, default=0, help="seed of stochastic policies")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_rollout)
@@ -66,7 +69,7 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 def cmd_rollout(args) -> int:
     """Run ``crowdzoo eval`` with ``args.backend``, then write ``args.video`` if asked."""
-    from crowdzoo.cli import _episodes, _policy_kwargs, cmd_eval
+    from crowdzoo.cli import _config, _episodes, _policy_kwargs, cmd_eval
     from crowdzoo.humans import SETTINGS
     from crowdzoo.policies.base import make_policy
     from crowdzoo.viz.video import VIDEO_FORMATS
@@ -83,8 +86,8 @@ def cmd_rollout(args) -> int:
     episode = _episodes(args)[0]
     policy = make_policy(args.policy, **_policy_kwargs(args))
     frames, outcome = record_episode(
-        policy, episode, human_policy=SETTINGS[args.setting], backend=args.backend, camera=args.camera,
-        width=args.size[0], height=args.size[1],
+        policy, episode, human_policy=SETTINGS[args.setting], backend=args.backend, config=_config(args),
+        camera=args.camera, width=args.size[0], height=args.size[1],
     )
     write_video(frames, args.video, fps=args.fps)
     print(f"wrote {args.video}: {episode.name}, {len(frames)} frames, {outcome} ({args.backend})")

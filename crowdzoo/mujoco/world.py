@@ -6,7 +6,8 @@ with two things replaced, through the world's physics hook `World._move_robot`:
 * **Robot motion.** Each env owns one `crowdzoo.mujoco.sim.MujocoCrowdSim`: the clipped (v, ω) command drives
   the two wheel servos for one control step (20 physics sub-steps of 5 ms by default) and the robot's next pose
   is read from the simulation. The robot therefore accelerates within its torque limits (≈0.5 s from rest to
-  1 m/s) instead of following the exact unicycle arc.
+  1 m/s) instead of following the exact unicycle arc. With `RobotConfig.max_accel` / ``max_yaw_accel`` set, the
+  command is first limited exactly as in the kinematic world (`crowdzoo.core.robot.limit_acceleration`).
 * **Collision test.** A robot–pedestrian contact in any physics sub-step of the step is the collision event
   (the chassis cylinder against a pedestrian cylinder; their radii sum to d_c, so this is the kinematic
   world's ``centre distance < d_c`` tested at every sub-step, without tunnelling).

@@ -50,12 +50,17 @@ def policy_names() -> list[str]:
     return sorted(set(BUILTIN) | set(_REGISTRY))
 
 
-def make_policy(name: str, **kwargs) -> RobotPolicy:
-    """The robot policy registered as `name`; keyword arguments go to its factory."""
+def policy_factory(name: str) -> Callable[..., RobotPolicy]:
+    """The factory (usually the class) registered as `name`, importing its module on first use."""
     if name not in _REGISTRY and name in BUILTIN:
         from crowdzoo._optional import import_train_module
 
         import_train_module(BUILTIN[name], f"policy {name!r}")
     if name not in _REGISTRY:
         raise ValueError(f"unknown policy {name!r}; valid policies are {policy_names()}")
-    return _REGISTRY[name](**kwargs)
+    return _REGISTRY[name]
+
+
+def make_policy(name: str, **kwargs) -> RobotPolicy:
+    """The robot policy registered as `name`; keyword arguments go to its factory."""
+    return policy_factory(name)(**kwargs)
