@@ -322,6 +322,56 @@ def report(eps, *, robot: str, setting: str, args) -> None:
                   f"{100 * r['closed']['path_rms']:5.1f}  ({r['closed']['seconds']:.1f} s)")
 
 
+def figure(path, episode, *, setting: str = "offline", policy_name: str = "mpc") -> None:
+    """Paths of one episode: the kinematic run, its commands replayed in MuJoCo, and MuJoCo's own closed loop,
+    for the paper robot and the acceleration-limited one, plus the open-loop error over time."""
+    from crowdzoo.policies.base import make_policy
+    from crowdzoo.viz.figures import _new_figure, _save
+
+    human_policy = {"online": "orca", "offline": "replay"}[setting]
+    fig = _new_figure((13.5, 4.6), 110)
+    axes = fig.subplots(1, 3, width_ratios=[1, 1, 1.15])
+    errors = {}
+    for ax, robot in zip(axes[:2], ("paper", "accel-limited")):
+        cfg = robot_config(robot)
+        kin = closed_loop(make_policy(policy_name, config=cfg), [episode], backend="kinematic",
+                          human_policy=human_policy, config=cfg)[0]
+        mj = closed_loop(make_policy(policy_name, config=cfg), [episode], backend="mujoco",
+                         human_policy=human_policy, config=cfg)[0]
+        ol = open_loop(kin, cfg)
+        T = min(len(ol["poses"]), len(kin["poses"]))
+        err = np.linalg.norm(ol["poses"][:T, :2] - kin["poses"][:T, :2], axis=1)
+        errors[robot] = err
+        hp, ha = kin["human_pos"], kin["human_active"]
+        for i in range(hp.shape[1]):
+            ax.plot(hp[ha[:, i], i, 0], hp[ha[:, i], i, 1], color="0.82", lw=0.6, zorder=1)
+        ax.plot(kin["poses"][:, 0], kin["poses"][:, 1], color="k", lw=2.0, label="kinematic", zorder=3)
+        ax.plot(ol["poses"][:, 0], ol["poses"][:, 1], color="tab:orange", lw=1.6, ls="--",
+                label="MuJoCo, same commands", zorder=4)
+        ax.plot(mj["poses"][:, 0], mj["poses"][:, 1], color="tab:blue", lw=1.2, alpha=0.8,
+                label="MuJoCo, own MPC loop", zorder=2)
+        ax.plot(*episode.robot_start, "o", color="k", ms=6, zorder=5)
+        ax.plot(*episode.robot_goal, "*", color="tab:green", ms=14, zorder=5)
+        rms = float(np.sqrt(np.mean(err ** 2)))
+        ax.set_title(f"{robot} robot (same commands: {100 * rms:.1f} cm RMS)", fontsize=10)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (m)")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("y (m)")
+    axes[0].legend(loc="best", fontsize=8)
+    ax = axes[2]
+    for robot, err in errors.items():
+        ax.plot(np.arange(len(err)) * DEFAULT.world.dt, 100 * err, label=robot)
+    ax.axhline(100 * GOAL_RMS_M, color="tab:red", ls=":", label="5 cm goal")
+    ax.set_yscale("log")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("MuJoCo - kinematic, same commands (cm)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    fig.suptitle(f"sim-to-sim, {policy_name}, {episode.name} ({setting})")
+    _save(fig, path)
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--episodes", type=int, default=20)
@@ -339,9 +389,15 @@ def main(argv=None) -> None:
     p.add_argument("--robot", nargs="+", default=list(ROBOTS), choices=sorted(ROBOTS),
                    help="paper: HiCrowd's ideal unicycle; accel-limited: crowdzoo.config.ACCEL_LIMITED_ROBOT, "
                         "whose limits both backends and the MPC obey")
+    p.add_argument("--figure", default=None, help="also draw synthetic test episode --figure-episode here (.png)")
+    p.add_argument("--figure-episode", type=int, default=0)
     args = p.parse_args(argv)
 
     from crowdzoo.scenarios import get_episodes
+
+    if args.figure:
+        figure(args.figure, get_episodes("synthetic", "test")[args.figure_episode], policy_name=args.policy)
+        print(f"wrote {args.figure}")
 
     if not args.no_sim2sim:
         test = get_episodes("synthetic", "test")
