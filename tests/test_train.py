@@ -121,6 +121,12 @@ def test_training_smoke_saves_a_loadable_policy(algo, tmp_path):
     for name in ("policy.pt", "policy_last.pt", "curve.json", "curve.png", "train.json"):
         assert (out / name).is_file(), name
     assert any((out / "tb").iterdir())
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = EventAccumulator(str(out / "tb"))
+    events.Reload()
+    steps = [e.step for e in events.Scalars("train/episode_return")]
+    assert steps and max(steps) > 0 and steps == sorted(steps)  # training episodes at their transition counts
     curve = json.loads((out / "curve.json").read_text())
     # policy.pt keeps the best held-out point (latest wins ties), policy_last.pt the final weights
     scores = [(p["success_rate"], p["return"]) for p in curve["points"]]

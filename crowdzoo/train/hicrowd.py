@@ -435,9 +435,12 @@ def train_ppo(o: HiCrowdTrainOptions) -> dict:
     tracker = common.EpisodeTracker(env.num_envs)
     env_step = env.step
 
+    stepped = [0]  # transitions so far (the progress bar does not count when --quiet disables it)
+
     def recorded_step(actions):  # training-episode statistics for TensorBoard
         out = env_step(actions)
-        run.log_episodes(run.bar.n, tracker.update(out[1], out[2] | out[3]), out[4])
+        stepped[0] += env.num_envs
+        run.log_episodes(stepped[0], tracker.update(out[1], out[2] | out[3]), out[4])
         return out
 
     env.step = recorded_step
