@@ -166,6 +166,36 @@ def main() -> None:
                 f"{K:>6} {B:>4} | {t_call * 1e3:>12.3f} {per_env * 1e3:>11.3f} {PAPER_S_PER_ACTION / per_env:>9.0f}x | "
                 f"{loops_ms:>15.2f} {numpy_ms:>15.3f} | {ours.mean():>7.3f} {base.mean():>8.3f} {better:>6.0%}"
             )
+    # The same solver for an acceleration-limited robot: its candidates are ramps from the current control,
+    # rolled out per call instead of once.
+    from crowdzoo.config import ACCEL_LIMITED_ROBOT
+
+    limited = SamplingMPC(robot=ACCEL_LIMITED_ROBOT)
+
+    def with_prev(scene):
+        B = scene[0].shape[0]
+        return (*scene, np.stack([rng.uniform(0, 1, B), rng.uniform(-3, 3, B)], axis=-1))
+
+    limited.plan(*with_prev(scenes(rng, 1, 3)))
+    print(f"\nacceleration-limited robot ({ACCEL_LIMITED_ROBOT.max_accel} m/s^2, "
+          f"{ACCEL_LIMITED_ROBOT.max_yaw_accel} rad/s^2), same solver; the paper robot's time beside it")
+    head2 = f"{'humans':>6} {'envs':>4} | {'limited ms/env':>14} {'paper ms/env':>12} {'ratio':>6}"
+    print(head2)
+    print("-" * len(head2))
+    for K in (20, 60):
+        single = [with_prev(scenes(rng, 1, K)) for _ in range(32)]
+        batch = with_prev(scenes(rng, 64, K))
+        for B in (1, 64):
+            it = iter(range(10**9))
+            if B == 1:
+                t_lim = median_time(lambda: limited.plan(*single[next(it) % 32]), n_single)
+                it = iter(range(10**9))
+                t_free = median_time(lambda: solver.plan(*single[next(it) % 32]), n_single)
+            else:
+                t_lim = median_time(lambda: limited.plan(*batch), n_batch) / B
+                t_free = median_time(lambda: solver.plan(*batch), n_batch) / B
+            print(f"{K:>6} {B:>4} | {t_lim * 1e3:>14.3f} {t_free * 1e3:>12.3f} {t_lim / t_free:>5.2f}x")
+
     print("\n82-arc columns for 64 envs are 64 × the single-env median (they have no batched form).")
     print(f"J columns: mean over {n_quality} scenes per crowd size; "
           "'ours<82': share of scenes where ours is strictly lower.")
