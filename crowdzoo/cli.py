@@ -59,6 +59,7 @@ def cmd_eval(args) -> int:
             "setting": args.setting,
             "backend": args.backend,
             "robot": getattr(args, "robot", "paper"),
+            "checkpoint": getattr(args, "checkpoint", None),
             "episodes": n,
             "metrics": result.metrics,
             "records": [r.to_json() for r in result.records],
