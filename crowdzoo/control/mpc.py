@@ -41,9 +41,10 @@ become ramps into those arcs, the same candidate count.
 
 Because the candidate set contains the public code's 82 arcs and refinement only accepts strict
 improvements, the returned cost is never above the 82-arc solver's (with acceleration limits: the 82 ramps).
-Candidates are scored with an exact branch-and-bound: J_safe is a sum of positive terms, so a candidate is dropped as soon as its partial sum
-reaches the best cost so far; the best candidate is always scored in full. Two-segment candidates that share
-their first segment share its partial sums too. Neither shortcut changes a single bit of the result.
+Candidates are scored with an exact branch-and-bound: J_safe is a sum of positive terms, so a candidate is
+dropped as soon as its partial sum reaches the best cost so far; the best candidate is always scored in full.
+Two-segment candidates that share their first segment share its partial sums too. Neither shortcut changes a
+single bit of the result.
 
 Note on J_follow: being a minimum over the horizon, it does not grow when the robot moves away after
 having come close; with a pedestrian in the way the cheapest plan can be to back off (the paper's cost).
