@@ -185,15 +185,10 @@ def main() -> None:
     for K in (20, 60):
         single = [with_prev(scenes(rng, 1, K)) for _ in range(32)]
         batch = with_prev(scenes(rng, 64, K))
-        for B in (1, 64):
-            it = iter(range(10**9))
-            if B == 1:
-                t_lim = median_time(lambda: limited.plan(*single[next(it) % 32]), n_single)
-                it = iter(range(10**9))
-                t_free = median_time(lambda: solver.plan(*single[next(it) % 32]), n_single)
-            else:
-                t_lim = median_time(lambda: limited.plan(*batch), n_batch) / B
-                t_free = median_time(lambda: solver.plan(*batch), n_batch) / B
+        it = iter(range(10**9))
+        singles = lambda m: median_time(lambda: m.plan(*single[next(it) % 32]), n_single)  # noqa: E731
+        for B, time_of in ((1, singles), (64, lambda m: median_time(lambda: m.plan(*batch), n_batch) / 64)):
+            t_lim, t_free = time_of(limited), time_of(solver)
             print(f"{K:>6} {B:>4} | {t_lim * 1e3:>14.3f} {t_free * 1e3:>12.3f} {t_lim / t_free:>5.2f}x")
 
     print("\n82-arc columns for 64 envs are 64 × the single-env median (they have no batched form).")

@@ -50,7 +50,7 @@ _HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.getcwd()) != _HERE]
 sys.path.insert(0, os.path.dirname(_HERE))
 
-from crowdzoo.config import DEFAULT, ROBOTS  # noqa: E402
+from crowdzoo.config import DEFAULT, ROBOTS, with_robot  # noqa: E402
 
 GOAL_RMS_M = 0.05
 """Anchor: RMS position error (m) over a 20 s episode."""
@@ -188,13 +188,6 @@ class RateLimited:
         return prev + np.clip(np.asarray(self.inner.act(obs), np.float64) - prev, -self.step, self.step)
 
 
-def robot_config(name: str):
-    """`DEFAULT` with the robot `name` of `crowdzoo.config.ROBOTS` ("paper" or "accel-limited")."""
-    from crowdzoo.config import with_robot
-
-    return with_robot(name)
-
-
 def nudged(episodes, metres: float = 1e-3):
     """The episodes with the robot starting `metres` further along +x: a perturbation far below anything a
     physics engine changes, to measure how far the policy's own closed loop drifts from a 1 mm difference."""
@@ -290,7 +283,7 @@ def env_speed(num_humans: int, num_envs: int, steps: int, repeats: int, backend:
 
 def report(eps, *, robot: str, setting: str, args) -> None:
     """Print one sim-to-sim table: `robot` ("paper" / "accel-limited") in `setting`."""
-    config = robot_config(robot)
+    config = with_robot(robot)
     res = sim2sim(eps, setting=setting, policy_name=args.policy, config=config)
     rows = res["rows"]
     rb = config.robot
@@ -333,7 +326,7 @@ def figure(path, episode, *, setting: str = "offline", policy_name: str = "mpc")
     axes = fig.subplots(1, 3, width_ratios=[1, 1, 1.15])
     errors = {}
     for ax, robot in zip(axes[:2], ("paper", "accel-limited")):
-        cfg = robot_config(robot)
+        cfg = with_robot(robot)
         kin = closed_loop(make_policy(policy_name, config=cfg), [episode], backend="kinematic",
                           human_policy=human_policy, config=cfg)[0]
         mj = closed_loop(make_policy(policy_name, config=cfg), [episode], backend="mujoco",

@@ -128,8 +128,7 @@ def main(argv=None) -> None:
     p.add_argument("--compare", nargs="*", default=["hicrowd", "mpc", "mpc-nearest", "orca", "straight"])
     args = p.parse_args(argv)
     out = REPO / "policies" / "hicrowd"
-    compare = [m for m in args.compare]
-    (out / f"{args.name}.md").write_text(card(args.run, args.name, args.status, args.eval, compare, args.title_extra))
+    (out / f"{args.name}.md").write_text(card(args.run, args.name, args.status, args.eval, args.compare, args.title_extra))
     shutil.copyfile(args.run / "policy.pt", out / f"{args.name}.pt")
     shutil.copyfile(args.run / "curve.png", out / f"{args.name}_curve.png")
     shutil.copyfile(args.run / "curve.json", out / f"{args.name}_curve.json")

@@ -363,17 +363,30 @@ def _evaluate_kernel(controls, follow, hp, hv, mask, prev, has_prev, dt, beta_po
 
 
 @numba.njit(cache=True, inline="always")
-def _ramp(target, v0, w0, dv, dw, v_min, v_max, w_max, out):
-    """out (H, 2): from (v0, ω0), each step moves at most (dv, dw) towards target (H, 2), within the limits."""
-    v = v0
-    w = w0
-    for t in range(target.shape[0]):
+def _ramp(target, start, v0, w0, dv, dw, v_min, v_max, w_max, out, path, dt):
+    """Steps start … H−1 of out (H, 2): from the control before them ((v0, ω0) when start is 0, else
+    out[start − 1]) each step moves at most (dv, dw) towards target (H, 2), within the limits; path (H+1, 3)
+    is rolled out from path[start] (the origin at start 0). Steps before `start` are kept: the ramp is causal,
+    so a sequence sharing its first `start` targets with the one already in `out` shares those steps too."""
+    v = v0 if start == 0 else out[start - 1, 0]
+    w = w0 if start == 0 else out[start - 1, 1]
+    for t in range(start, target.shape[0]):
         v = min(max(target[t, 0], v - dv), v + dv)
         w = min(max(target[t, 1], w - dw), w + dw)
         v = min(max(v, v_min), v_max)
         w = min(max(w, -w_max), w_max)
         out[t, 0] = v
         out[t, 1] = w
+    if start == 0:
+        path[0, 0] = 0.0
+        path[0, 1] = 0.0
+        path[0, 2] = 0.0
+    x, y, th = path[start, 0], path[start, 1], path[start, 2]
+    for t in range(start, target.shape[0]):
+        x, y, th = _arc(x, y, th, out[t, 0], out[t, 1], dt, True)
+        path[t + 1, 0] = x
+        path[t + 1, 1] = y
+        path[t + 1, 2] = th
 
 
 @numba.njit(cache=True)
@@ -414,9 +427,8 @@ def _solve_one(
     valid = 0  # leading steps of `cum` that hold the partial sums of the current prefix
     for c in range(C):
         valid = min(valid, base_shared[c])
-        if limited:
-            _ramp(base_ctrl[c], v0, w0, dv, dw, v_min, v_max, w_max, ramped)
-            _rollout_one(ramped, 0.0, 0.0, 0.0, dt, True, ramped_path)
+        if limited:  # `ramped` holds candidate c − 1's ramp in full, whatever its cost did
+            _ramp(base_ctrl[c], base_shared[c], v0, w0, dv, dw, v_min, v_max, w_max, ramped, ramped_path, dt)
             c_ctrl = ramped
             c_path = ramped_path
         else:
@@ -444,8 +456,9 @@ def _solve_one(
                 cand[t, 0] = min(max(v, v_min), v_max)
                 cand[t, 1] = min(max(w, -w_max), w_max)
             if limited:
-                _ramp(cand, v0, w0, dv, dw, v_min, v_max, w_max, cand)
-            _rollout_one(cand, 0.0, 0.0, 0.0, dt, True, cand_path)
+                _ramp(cand, 0, v0, w0, dv, dw, v_min, v_max, w_max, cand, cand_path, dt)
+            else:
+                _rollout_one(cand, 0.0, 0.0, 0.0, dt, True, cand_path)
             cost = _sequence_cost(cand_path, cand, fx, fy, qx, qy, n, beta_pow, d_c, nearest, w_smooth, prev, has_prev,
                                   best, cum)
             if cost < best:
