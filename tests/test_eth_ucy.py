@@ -273,6 +273,10 @@ def test_episodes_are_valid_dense_and_cross_the_flow(data_dir, test_set, train_s
             assert ep.num_steps == ep.max_steps + 1
             assert ep.dt == DEFAULT.world.dt
             assert ep.human_active[0].sum() >= rules.min_humans_at_start
+            # nobody walks into a robot standing at its start during the first start_clear_time seconds
+            k = int(round(rules.start_clear_time / ep.dt)) + 1
+            d = np.linalg.norm(ep.human_positions[:k] - ep.robot_start, axis=-1)
+            assert not np.any(ep.human_active[:k] & (d < d_c)), ep.name
             g = geo[ep.scene]
             assert g.side(ep.robot_start) * g.side(ep.robot_goal) < 0, ep.name
             assert g.is_walkable(ep.robot_start) and g.is_walkable(ep.robot_goal)

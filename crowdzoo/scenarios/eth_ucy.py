@@ -46,9 +46,9 @@ Episodes (HiCrowd)
       20 % quantiles of the pedestrians' positions along n and between the 80 % and 95 % quantiles; along it,
       between the 20 % and 80 % quantiles of positions along u. Which band holds the start is a coin flip. A
       draw is kept only where pedestrians were recorded (both points in a 0.5 m cell that some pedestrian
-      visited: the scene's walkable extent), and only if the robot is at least
-      ``DEFAULT.world.collision_distance`` from every pedestrian active at step 0 (an impossible start is
-      redrawn). The robot faces its goal. Time limit: `straight_line_time_limit` with ``DEFAULT.robot.v_max``
+      visited: the scene's walkable extent), and only if no recorded pedestrian comes within
+      ``DEFAULT.world.collision_distance`` of the start during the first ``EpisodeRules.start_clear_time``
+      (1 s), so a robot that stands still that long is not hit (an impossible start is redrawn). The robot faces its goal. Time limit: `straight_line_time_limit` with ``DEFAULT.robot.v_max``
       and ``DEFAULT.world.timeout_factor`` (3×).
     - The whole window, steps 0 … max_steps, lies inside its split's time range of the recording.
     - Sets: 5,000 training and 500 test episodes, split evenly over the five scenes. The test range of each
@@ -102,7 +102,8 @@ SCENES: tuple[str, ...] = ("eth", "hotel", "univ", "zara1", "zara2")
 
 SPLITS: tuple[str, ...] = ("train", "test")
 
-MANIFEST_VERSION = 1
+MANIFEST_VERSION = 2
+"""2: starts clear of pedestrians for `EpisodeRules.start_clear_time`. 1: clear of them at the first step only."""
 MANIFEST_SEED = 0
 """Seed of the shipped manifest."""
 MANIFEST_PATH = pathlib.Path(__file__).resolve().parent.parent / "data" / "eth_ucy_manifest.json.gz"
@@ -140,6 +141,11 @@ class EpisodeRules:
     """crowdzoo: cell size (m) of the walkable-extent grid (cells some pedestrian was recorded in)."""
     max_draws: int = 50
     """crowdzoo: start/goal draws per start frame before moving to the next start frame."""
+    start_clear_time: float = 1.0
+    """crowdzoo: no recorded pedestrian comes within d_c of the robot's start during this many seconds, so a
+    robot that stands still that long is not hit. Without it (manifest version 1) 7.6 % of the test episodes
+    had a pedestrian walk into the robot's start within 1 s, 3.2 % within 0.5 s: collisions no policy can
+    avoid. The paper states no rule."""
 
 
 class ManifestMismatchError(ValueError):
@@ -659,6 +665,7 @@ def _scene_entries(scene: str, recs: Sequence[Recording], split: str, count: int
     order = np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=(
         SPLITS.index(split), SCENES.index(scene), 2**31))).permutation(len(cands))
     dt, d_c = recs[0].dt, config.world.collision_distance
+    clear_steps = 1 + max(0, int(round(rules.start_clear_time / dt)))
     entries, cursor = [], 0
     for i in range(count):
         ep_seed = _episode_seed(seed, split, scene, i)
@@ -676,10 +683,10 @@ def _scene_entries(scene: str, recs: Sequence[Recording], split: str, count: int
                 max_steps = int(round(tl / dt))
                 if s + max_steps > hi:
                     continue
-                w = rec.window(s, 1)
-                d = np.linalg.norm(w["positions"][0] - start, axis=1)
-                if np.any(w["active"][0] & (d < d_c)):
-                    continue  # impossible start: redraw
+                w = rec.window(s, clear_steps)
+                d = np.linalg.norm(w["positions"] - start, axis=-1)
+                if np.any(w["active"] & (d < d_c)):
+                    continue  # a pedestrian walks into the start within start_clear_time: redraw
                 found = (start, goal, tl)
                 break
             if found is not None:
