@@ -61,6 +61,7 @@ def cmd_eval(args) -> int:
             "robot": getattr(args, "robot", "paper"),
             "checkpoint": getattr(args, "checkpoint", None),
             "episodes": n,
+            **({"manifest_version": _eth_ucy_manifest_version()} if args.dataset == "eth_ucy" else {}),
             "metrics": result.metrics,
             "records": [r.to_json() for r in result.records],
         }
@@ -68,6 +69,12 @@ def cmd_eval(args) -> int:
         Path(args.json).write_text(json.dumps(out, indent=1, allow_nan=True))
         print(f"wrote {args.json}")
     return 0
+
+
+def _eth_ucy_manifest_version() -> int:
+    from crowdzoo.scenarios.eth_ucy import MANIFEST_VERSION
+
+    return MANIFEST_VERSION
 
 
 def _policy_kwargs(args) -> dict:

@@ -22,6 +22,7 @@ def test_eval_json(tmp_path, capsys):
     assert {"policy", "dataset", "setting", "episodes", "metrics"} <= set(d)
     assert set(d["metrics"]) == {"SR", "CR", "TR", "NT", "PL", "MP", "FF"}
     assert d["episodes"] == 5 and len(d["records"]) == 5
+    assert "manifest_version" not in d  # synthetic episodes come from seeds, not the ETH-UCY manifest
 
 
 def test_render_gif(tmp_path):
@@ -55,7 +56,10 @@ def test_eval_eth_ucy(eth_ucy_dir, tmp_path, setting, policy):
     out = tmp_path / "r.json"
     assert main(["eval", "--policy", policy, "--dataset", "eth_ucy", "--setting", setting, "--episodes", "4",
                  "--data-dir", str(eth_ucy_dir), "--json", str(out), "--quiet"]) == 0
-    assert json.loads(out.read_text())["dataset"] == "eth_ucy"
+    d = json.loads(out.read_text())
+    assert d["dataset"] == "eth_ucy"
+    from crowdzoo.scenarios.eth_ucy import MANIFEST_VERSION
+    assert d["manifest_version"] == MANIFEST_VERSION  # which episode set the numbers are on
 
 
 def test_render_eth_ucy(eth_ucy_dir, tmp_path):
