@@ -170,7 +170,7 @@ def cmd_train(args) -> int:
     from crowdzoo._optional import import_train_module
 
     only_hicrowd = [f for f, v in (("--algo", args.algo), ("--lambda-f", args.lambda_f),
-                                   ("--mpc-safety", args.mpc_safety)) if v is not None]
+                                   ("--mpc-safety", args.mpc_safety), ("--prior", args.prior)) if v is not None]
     if args.method != "hicrowd" and only_hicrowd:
         print(f"crowdzoo train {args.method}: {', '.join(only_hicrowd)} only apply to hicrowd", file=sys.stderr)
         return 2
@@ -242,6 +242,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--eval-episodes", type=int, default=None, help="held-out episodes per learning-curve point")
     t.add_argument("--mpc-safety", default=None, choices=["all", "nearest"],
                    help="hicrowd: J_safe of its MPC over all observed pedestrians (the paper, default) or the nearest")
+    t.add_argument("--prior", default=None, choices=["goal", "carrot", "none"],
+                   help="hicrowd SAC: the actor learns a residual on aiming at the goal (default), on aiming 1 m "
+                        "ahead towards it (carrot), or from scratch (none)")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=cmd_train)
 

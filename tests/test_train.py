@@ -13,7 +13,8 @@ pytest.importorskip("rsl_rl")
 
 from crowdzoo.config import DEFAULT  # noqa: E402
 from crowdzoo.envs.hicrowd import make_hicrowd_env  # noqa: E402
-from crowdzoo.policies.hicrowd import HiCrowdPolicy, actor_follow_points, goal_prior_point  # noqa: E402
+from crowdzoo.policies.hicrowd import (  # noqa: E402
+    CARROT_DISTANCE, HiCrowdPolicy, actor_follow_points, goal_prior_point)
 from crowdzoo.scenarios.episode import Episode  # noqa: E402
 from crowdzoo.train import common  # noqa: E402
 from crowdzoo.train.hicrowd import (  # noqa: E402
@@ -40,7 +41,7 @@ def empty_episode(goal=(20.0, 0.0), limit=1.5, pedestrian=False):
 
 
 # ------------------------------------------------------------------------------------------------ config
-@pytest.mark.parametrize("prior", ["goal", "none"])
+@pytest.mark.parametrize("prior", ["goal", "carrot", "none"])
 def test_default_sac_carries_the_papers_settings(prior):
     sac = DEFAULT.sac
     assert (sac.gamma, sac.batch_size, sac.lr_actor, sac.lr_critic, sac.lr_entropy, sac.transitions) == (
@@ -65,14 +66,25 @@ def test_default_sac_carries_the_papers_settings(prior):
     obs = np.random.default_rng(0).normal(size=(5, spec["obs_dim"])).astype(np.float32)
     want, _ = model.predict(obs, deterministic=True)
     np.testing.assert_allclose(actor_follow_points(sac_actor(model, spec), spec, obs), want, atol=1e-5)
-    if prior == "goal":  # a zero network aims at the goal (at most 4 m away), like the mpc baseline
+    if prior != "none":  # a zero network aims where the prior does: the goal (at most 4 m away), or ≥ 1 m ahead
         net = sac_actor(model, spec)
         for m in net:
             if hasattr(m, "weight"):
                 m.weight.data.zero_()
                 m.bias.data.zero_()
-        np.testing.assert_allclose(actor_follow_points(net, spec, obs), goal_prior_point(obs, spec["bound"]),
+        near = CARROT_DISTANCE if prior == "carrot" else 0.0
+        np.testing.assert_allclose(actor_follow_points(net, spec, obs), goal_prior_point(obs, spec["bound"], near),
                                    atol=1e-5)
+
+
+def test_goal_and_carrot_prior_points():
+    obs = np.zeros((3, 6 + 5 * DEFAULT.world.max_humans_observed), np.float32)
+    obs[:, 4:6] = [[0.3, 0.4], [0.0, -2.0], [30.0, 40.0]]  # goals 0.5 m, 2 m and 50 m away
+    goal = goal_prior_point(obs, 5.0)
+    carrot = goal_prior_point(obs, 5.0, CARROT_DISTANCE)
+    np.testing.assert_allclose(goal, [[0.3, 0.4], [0.0, -2.0], [2.4, 3.2]], atol=1e-6)  # capped at 4 m
+    np.testing.assert_allclose(carrot, [[0.6, 0.8], [0.0, -2.0], [2.4, 3.2]], atol=1e-6)  # at least 1 m ahead
+    np.testing.assert_allclose(goal_prior_point(torch.from_numpy(obs), 5.0, CARROT_DISTANCE).numpy(), carrot, atol=1e-6)
 
 
 def test_sac_actor_waits_for_the_critic_during_warmup():
@@ -181,12 +193,17 @@ def test_cli_train_runs(tmp_path, capsys):
     from crowdzoo.cli import main
 
     rc = main(["train", "hicrowd", "--algo", "sac", "--transitions", "24", "--num-envs", "2", "--eval-episodes",
-               "1", "--out", str(tmp_path / "cli"), "--quiet", "--setting", "offline", "--mpc-safety", "nearest"])
+               "1", "--out", str(tmp_path / "cli"), "--quiet", "--setting", "offline", "--mpc-safety", "nearest",
+               "--prior", "carrot"])
     assert rc == 0
     assert (tmp_path / "cli" / "policy.pt").is_file()
     assert "policies/hicrowd/synthetic_offline.pt" in capsys.readouterr().out
-    pol = HiCrowdPolicy(checkpoint=tmp_path / "cli" / "policy.pt")  # the checkpoint carries its MPC
+    pol = HiCrowdPolicy(checkpoint=tmp_path / "cli" / "policy.pt")  # the checkpoint carries its MPC and prior
     assert pol.meta["mpc_options"] == {"safety": "nearest"} and pol.mpc.safety == "nearest"
+    assert pol.meta["actor_spec"]["prior"] == "carrot"
+    capsys.readouterr()
+    assert main(["train", "hicrowd", "--algo", "ppo", "--prior", "carrot", "--out", str(tmp_path / "p")]) == 2
+    assert "--prior applies to SAC only" in capsys.readouterr().err
     assert main(["train", "sarl", "--lambda-f", "1", "--out", str(tmp_path / "x")]) == 2
     assert "only apply to hicrowd" in capsys.readouterr().err
 

@@ -14,7 +14,8 @@ Checkpoints (`policies/hicrowd/<dataset>_<setting>.pt`, written by `crowdzoo tra
 weights as plain tensors and its architecture in the metadata (`actor_spec`): an MLP (Linear + activation),
 then either `tanh` scaled to the follow-point square (SAC) or a clip to it (PPO's Gaussian mean). With
 ``"prior": "goal"`` the network's output is a residual on a fixed goal prior (`prior_offset`): the untrained
-actor aims at the goal like the `mpc` baseline, and training learns where to deviate from it.
+actor aims at the goal like the `mpc` baseline, and training learns where to deviate from it. ``"carrot"``
+aims 1 m ahead towards the goal instead, so that the MPC drives through it (`CARROT_DISTANCE`).
 """
 
 from __future__ import annotations
@@ -32,35 +33,49 @@ from crowdzoo.policies.base import register
 CHECKPOINT_KIND = "hicrowd"
 ACTIVATIONS = ("relu", "elu", "tanh")
 OUTPUTS = ("tanh", "clip")
-PRIORS = ("none", "goal")
+PRIORS = ("none", "goal", "carrot")
 PRIOR_REACH = 0.8
 """The goal prior's point lies at most this fraction of the follow-point bound from the robot (4 m of 5 m)."""
+CARROT_DISTANCE = 1.0
+"""The "carrot" prior's point lies at least this far (m) from the robot, towards the goal (crowdzoo's choice).
+
+The MPC's J_follow is a minimum over the horizon, so with the goal itself as the follow point a plan that passes
+0.4 m from the goal costs only 0.4 more than one that reaches it, less than J_safe of a pedestrian near the goal:
+the `mpc` baseline hovers just outside the 0.3 m goal radius (35 % of `mpc-nearest`'s ETH-UCY online timeouts
+came within 0.6 m of the goal). A point 1 m ahead makes the plan drive through the goal. Aiming `mpc-nearest`
+there lifts its SR from 0.628 to 0.716 on ETH-UCY online, 0.628 to 0.688 offline and 0.85 to 0.92 on
+synthetic online (first 200 test episodes); 2 m did no better than 1 m."""
 
 
-def goal_prior_point(obs, bound: float):
+def goal_prior_point(obs, bound: float, min_distance: float = 0.0):
     """The goal prior's follow point (B, 2) (m, robot frame) of observations (B, D), a torch tensor or a numpy
-    array: the goal itself, or the point PRIOR_REACH · bound towards it when the goal is farther."""
+    array: towards the goal, at the goal's distance clipped to [min_distance, PRIOR_REACH · bound]. With the
+    default min_distance 0 that is the goal itself, or the point PRIOR_REACH · bound towards it when the goal is
+    farther ("goal"); `CARROT_DISTANCE` gives the "carrot" prior."""
     g = obs[:, 4:6]
     reach = PRIOR_REACH * float(bound)
+    lo = min(float(min_distance), reach)
     if isinstance(obs, np.ndarray):
         n = np.linalg.norm(g, axis=1, keepdims=True)
-        return g * np.minimum(1.0, reach / np.maximum(n, 1e-9))
+        return g * (np.clip(n, lo, reach) / np.maximum(n, 1e-9))
     n = g.norm(dim=-1, keepdim=True)
-    return g * (reach / n.clamp_min(1e-9)).clamp(max=1.0)
+    return g * (n.clamp(lo, reach) / n.clamp_min(1e-9))
 
 
 def prior_offset(obs, spec: dict):
     """What the actor adds to its network output before `output`, given observations (B, D) (torch or numpy).
 
-    "none": 0. "goal": the goal prior (`goal_prior_point`) in the output's pre-activation units, atanh(p / bound)
-    for "tanh" and p for "clip". A network that outputs 0 thus aims the MPC at the goal, as the `mpc` baseline
-    does, and learning starts from there and moves the follow point towards flows and gaps (a residual policy).
+    "none": 0. "goal" and "carrot": the prior's follow point p (`goal_prior_point`, "carrot" with
+    min_distance `CARROT_DISTANCE`) in the output's pre-activation units, atanh(p / bound) for "tanh" and p for
+    "clip". A network that outputs 0 thus aims the MPC at the goal, as the `mpc` baseline does ("goal"), or
+    1 m ahead towards it ("carrot"), and learning starts from there and moves the follow point towards flows
+    and gaps (a residual policy).
     """
     prior = spec.get("prior", "none")
     if prior == "none":
         return 0.0
     bound = float(spec["bound"])
-    p = goal_prior_point(obs, bound)
+    p = goal_prior_point(obs, bound, CARROT_DISTANCE if prior == "carrot" else 0.0)
     if spec["output"] == "clip":
         return p
     if isinstance(obs, np.ndarray):

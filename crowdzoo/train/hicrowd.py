@@ -2,6 +2,7 @@
 
     crowdzoo train hicrowd --algo sac|ppo --dataset synthetic|eth_ucy --setting offline|online
         [--lambda-f X] [--transitions N] [--seed S] [--num-envs B] [--out DIR] [--eval-episodes E]
+        [--mpc-safety all|nearest] [--prior goal|carrot|none]
 
 A transition is one high-level decision (`crowdzoo.envs.hicrowd.HiCrowdDecisionEnv`: a follow point, then 10
 MPC control steps). SAC uses HiCrowd's settings (`SACConfig`: γ 0.99, batch 256, learning rates 3e-4 actor,
@@ -99,7 +100,8 @@ class HiCrowdTrainOptions:
     warm-up only postponed that dip (0.64 at 10k, 0.44 at 20k, against 0.46 without), so the default is 0."""
     prior: str = "goal"
     """SAC actor prior (`crowdzoo.policies.hicrowd.prior_offset`): "goal" learns a residual on aiming at the goal
-    (capped at 4 m), "none" learns the follow point from scratch. PPO always uses "none"."""
+    (capped at 4 m), "carrot" on aiming at least 1 m ahead towards it, "none" learns the follow point from
+    scratch. PPO always uses "none"."""
     mpc_options: dict = field(default_factory=dict)
     """Passed to `SamplingMPC` in training, and recorded in the checkpoint for deployment."""
     torch_threads: int = 1
@@ -481,6 +483,10 @@ def options_from_args(args) -> HiCrowdTrainOptions:
     )
     if getattr(args, "eval_episodes", None) is not None:
         o.eval_episodes = int(args.eval_episodes)
+    if getattr(args, "prior", None) is not None:
+        if o.algo != "sac":
+            raise ValueError(f"--prior applies to SAC only; PPO learns the follow point from scratch (got --algo {o.algo})")
+        o.prior = args.prior
     if getattr(args, "mpc_safety", None) not in (None, "all"):
         o.mpc_options = {**o.mpc_options, "safety": args.mpc_safety}
     return o
