@@ -44,6 +44,10 @@ def _actor(opts: dict) -> str:
     if opts.get("prior") == "goal":
         return ("residual on the goal prior (`prior: goal`): follow point = 5 m · tanh(net(obs) + atanh(p/5)), p the "
                 "goal capped at 4 m; the untrained actor aims where the MPC baseline does")
+    if opts.get("prior") == "carrot":
+        return ("residual on the carrot prior (`prior: carrot`): follow point = 5 m · tanh(net(obs) + atanh(p/5)), p "
+                "towards the goal at its distance clipped to [1, 4] m; the untrained actor aims the MPC 1 m ahead "
+                "near the goal, so that it drives through the goal instead of hovering outside its radius")
     return "the network's output clipped to the ±5 m square (`prior: none`): it starts from no knowledge of the goal"
 
 
@@ -54,6 +58,10 @@ def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str],
     ds, st, algo = opts["dataset"], opts["setting"], opts["algo"]
     mpc = opts.get("mpc_options") or {}
     flags = "" if not mpc.get("safety") else f" --mpc-safety {mpc['safety']}"
+    if algo == "sac" and opts.get("prior", "goal") != "goal":
+        flags += f" --prior {opts['prior']}"
+    if opts.get("eval_episodes", 50) != 50:
+        flags += f" --eval-episodes {opts['eval_episodes']}"
     env = "CROWDZOO_DATA=/path/to/eth_ucy " if ds == "eth_ucy" else ""
     cmd = (f"{env}crowdzoo train hicrowd --algo {algo} --dataset {ds} --setting {st} "
            f"--transitions {opts['transitions']} --seed {opts['seed']}{flags} \\\n    --out runs/hicrowd/{name}\n"
