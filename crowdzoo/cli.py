@@ -42,6 +42,7 @@ def cmd_eval(args) -> int:
     from crowdzoo.eval.metrics import format_table
     from crowdzoo.eval.runner import evaluate
     from crowdzoo.policies.base import make_policy
+    from crowdzoo.scenarios.eth_ucy import MANIFEST_VERSION
 
     episodes = _episodes(args)
     n = len(episodes) if args.episodes is None else min(args.episodes, len(episodes))
@@ -61,7 +62,7 @@ def cmd_eval(args) -> int:
             "robot": getattr(args, "robot", "paper"),
             "checkpoint": getattr(args, "checkpoint", None),
             "episodes": n,
-            **({"manifest_version": _eth_ucy_manifest_version()} if args.dataset == "eth_ucy" else {}),
+            **({"manifest_version": MANIFEST_VERSION} if args.dataset == "eth_ucy" else {}),
             "metrics": result.metrics,
             "records": [r.to_json() for r in result.records],
         }
@@ -69,12 +70,6 @@ def cmd_eval(args) -> int:
         Path(args.json).write_text(json.dumps(out, indent=1, allow_nan=True))
         print(f"wrote {args.json}")
     return 0
-
-
-def _eth_ucy_manifest_version() -> int:
-    from crowdzoo.scenarios.eth_ucy import MANIFEST_VERSION
-
-    return MANIFEST_VERSION
 
 
 def _policy_kwargs(args) -> dict:

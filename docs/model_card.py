@@ -58,9 +58,11 @@ def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str],
     ds, st, algo = opts["dataset"], opts["setting"], opts["algo"]
     mpc = opts.get("mpc_options") or {}
     flags = "" if not mpc.get("safety") else f" --mpc-safety {mpc['safety']}"
-    if algo == "sac" and opts.get("prior", "goal") != "goal":
+    from crowdzoo.train.hicrowd import HiCrowdTrainOptions as defaults
+
+    if algo == "sac" and opts.get("prior", defaults.prior) != defaults.prior:
         flags += f" --prior {opts['prior']}"
-    if opts.get("eval_episodes", 50) != 50:
+    if opts.get("eval_episodes", defaults.eval_episodes) != defaults.eval_episodes:
         flags += f" --eval-episodes {opts['eval_episodes']}"
     env = "CROWDZOO_DATA=/path/to/eth_ucy " if ds == "eth_ucy" else ""
     cmd = (f"{env}crowdzoo train hicrowd --algo {algo} --dataset {ds} --setting {st} "

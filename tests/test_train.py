@@ -14,7 +14,7 @@ pytest.importorskip("rsl_rl")
 from crowdzoo.config import DEFAULT  # noqa: E402
 from crowdzoo.envs.hicrowd import make_hicrowd_env  # noqa: E402
 from crowdzoo.policies.hicrowd import (  # noqa: E402
-    CARROT_DISTANCE, HiCrowdPolicy, actor_follow_points, goal_prior_point)
+    CARROT_DISTANCE, PRIOR_MIN_DISTANCE, HiCrowdPolicy, actor_follow_points, goal_prior_point)
 from crowdzoo.scenarios.episode import Episode  # noqa: E402
 from crowdzoo.train import common  # noqa: E402
 from crowdzoo.train.hicrowd import (  # noqa: E402
@@ -72,9 +72,8 @@ def test_default_sac_carries_the_papers_settings(prior):
             if hasattr(m, "weight"):
                 m.weight.data.zero_()
                 m.bias.data.zero_()
-        near = CARROT_DISTANCE if prior == "carrot" else 0.0
-        np.testing.assert_allclose(actor_follow_points(net, spec, obs), goal_prior_point(obs, spec["bound"], near),
-                                   atol=1e-5)
+        np.testing.assert_allclose(actor_follow_points(net, spec, obs),
+                                   goal_prior_point(obs, spec["bound"], PRIOR_MIN_DISTANCE[prior]), atol=1e-5)
 
 
 def test_goal_and_carrot_prior_points():

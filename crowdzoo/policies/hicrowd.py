@@ -45,6 +45,8 @@ the `mpc` baseline hovers just outside the 0.3 m goal radius (35 % of `mpc-neare
 came within 0.6 m of the goal). A point 1 m ahead makes the plan drive through the goal. Aiming `mpc-nearest`
 there lifts its SR from 0.628 to 0.716 on ETH-UCY online, 0.628 to 0.688 offline and 0.85 to 0.92 on
 synthetic online (first 200 test episodes); 2 m did no better than 1 m."""
+PRIOR_MIN_DISTANCE = {"goal": 0.0, "carrot": CARROT_DISTANCE}
+"""Each prior's `goal_prior_point` min_distance (m)."""
 
 
 def goal_prior_point(obs, bound: float, min_distance: float = 0.0):
@@ -75,7 +77,7 @@ def prior_offset(obs, spec: dict):
     if prior == "none":
         return 0.0
     bound = float(spec["bound"])
-    p = goal_prior_point(obs, bound, CARROT_DISTANCE if prior == "carrot" else 0.0)
+    p = goal_prior_point(obs, bound, PRIOR_MIN_DISTANCE[prior])
     if spec["output"] == "clip":
         return p
     if isinstance(obs, np.ndarray):

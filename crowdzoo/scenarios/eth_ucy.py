@@ -48,8 +48,9 @@ Episodes (HiCrowd)
       draw is kept only where pedestrians were recorded (both points in a 0.5 m cell that some pedestrian
       visited: the scene's walkable extent), and only if no recorded pedestrian comes within
       ``DEFAULT.world.collision_distance`` of the start during the first ``EpisodeRules.start_clear_time``
-      (1 s), so a robot that stands still that long is not hit (an impossible start is redrawn). The robot faces its goal. Time limit: `straight_line_time_limit` with ``DEFAULT.robot.v_max``
-      and ``DEFAULT.world.timeout_factor`` (3×).
+      (1 s), so a robot that stands still that long is not hit (an impossible start is redrawn). The robot
+      faces its goal. Time limit: `straight_line_time_limit` with ``DEFAULT.robot.v_max`` and
+      ``DEFAULT.world.timeout_factor`` (3×).
     - The whole window, steps 0 … max_steps, lies inside its split's time range of the recording.
     - Sets: 5,000 training and 500 test episodes, split evenly over the five scenes. The test range of each
       recording is its last 20 % in time (the same range as Social-GAN's ``raw/val`` files); training windows
