@@ -153,6 +153,26 @@ def cmd_data_stats(args) -> int:
     return 0
 
 
+def cmd_data_reachability(args) -> int:
+    from crowdzoo.eval.reachability import format_summary, reachability_summary
+    from crowdzoo.scenarios import get_episodes
+
+    episodes = get_episodes(args.dataset, args.split, data_dir=args.data_dir)
+    if args.episodes is not None:
+        episodes = [episodes[i] for i in range(min(int(args.episodes), len(episodes)))]
+    summary = reachability_summary(episodes, resolution=args.resolution, bound=not args.estimate,
+                                   progress=not args.quiet)
+    if args.json:
+        from crowdzoo.scenarios.eth_ucy import MANIFEST_VERSION
+
+        meta = {"dataset": args.dataset, "split": args.split,
+                **({"manifest_version": MANIFEST_VERSION} if args.dataset == "eth_ucy" else {})}
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps({**meta, **summary}, indent=1))
+    print(format_summary(summary, f"offline reachability, {args.dataset} {args.split}"))
+    return 0
+
+
 TRAINERS = {
     "hicrowd": "crowdzoo.train.hicrowd",
     "sarl": "crowdzoo.train.sarl",
@@ -165,7 +185,8 @@ def cmd_train(args) -> int:
     from crowdzoo._optional import import_train_module
 
     only_hicrowd = [f for f, v in (("--algo", args.algo), ("--lambda-f", args.lambda_f),
-                                   ("--mpc-safety", args.mpc_safety), ("--prior", args.prior)) if v is not None]
+                                   ("--mpc-safety", args.mpc_safety), ("--prior", args.prior),
+                                   ("--prior-anchor", args.prior_anchor)) if v is not None]
     if args.method != "hicrowd" and only_hicrowd:
         print(f"crowdzoo train {args.method}: {', '.join(only_hicrowd)} only apply to hicrowd", file=sys.stderr)
         return 2
@@ -240,6 +261,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--prior", default=None, choices=["goal", "carrot", "none"],
                    help="hicrowd SAC: the actor learns a residual on aiming at the goal (default), on aiming 1 m "
                         "ahead towards it (carrot), or from scratch (none)")
+    t.add_argument("--prior-anchor", type=float, default=None, metavar="W",
+                   help="hicrowd SAC: weight (per m^2) of an L2 pull of the follow point towards the prior's (default 0)")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=cmd_train)
 
@@ -253,6 +276,17 @@ def build_parser() -> argparse.ArgumentParser:
     ds.add_argument("--split", default="test", choices=["train", "test"])
     ds.add_argument("--data-dir", default=None)
     ds.set_defaults(func=cmd_data_stats)
+    dr = dsub.add_parser("reachability", help="offline episodes any robot with v <= v_max could solve: the SR ceiling")
+    dr.add_argument("--dataset", default="synthetic", choices=["synthetic", "eth_ucy"])
+    dr.add_argument("--split", default="test", choices=["train", "test"])
+    dr.add_argument("--data-dir", default=None)
+    dr.add_argument("--episodes", type=int, default=None, help="only the first N episodes of the split")
+    dr.add_argument("--resolution", type=float, default=0.05, help="grid cell size (m)")
+    dr.add_argument("--estimate", action="store_true",
+                    help="cell centres as points (converges with resolution) instead of the sound upper bound")
+    dr.add_argument("--json", default=None, help="also write the summary and every episode's result here")
+    dr.add_argument("--quiet", action="store_true")
+    dr.set_defaults(func=cmd_data_reachability)
     return p
 
 

@@ -62,6 +62,8 @@ def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str],
 
     if algo == "sac" and opts.get("prior", defaults.prior) != defaults.prior:
         flags += f" --prior {opts['prior']}"
+    if opts.get("prior_anchor", defaults.prior_anchor) != defaults.prior_anchor:
+        flags += f" --prior-anchor {opts['prior_anchor']:g}"
     if opts.get("eval_episodes", defaults.eval_episodes) != defaults.eval_episodes:
         flags += f" --eval-episodes {opts['eval_episodes']}"
     env = "CROWDZOO_DATA=/path/to/eth_ucy " if ds == "eth_ucy" else ""

@@ -101,6 +101,28 @@ def test_sac_actor_waits_for_the_critic_during_warmup():
     assert model.actor.optimizer.param_groups[0]["lr"] == DEFAULT.sac.lr_actor
 
 
+def test_prior_anchor_holds_the_actor_near_its_prior():
+    """The anchor's gradient reaches SAC's actor step: with a large weight the follow point stays at the prior's,
+    without it the same seed wanders off."""
+    env = make_hicrowd_env(2, setting="online", episodes=[empty_episode(limit=30.0)])
+    drift = {}
+    for w in (0.0, 100.0):
+        torch.manual_seed(0)
+        o = HiCrowdTrainOptions(transitions=120, num_envs=2, eval_episodes=2, learning_starts=20, batch_size=16,
+                                hidden=(16,), quiet=True, prior="carrot", prior_anchor=w).resolved()
+        model = make_sac(o, env)
+        model.learn(total_timesteps=120)
+        spec = _actor_spec(o, env, "tanh", "relu")
+        obs = model.replay_buffer.observations[:60].reshape(-1, env.single_observation_space.shape[0])
+        f = actor_follow_points(sac_actor(model, spec), spec, obs)
+        p = goal_prior_point(obs, spec["bound"], PRIOR_MIN_DISTANCE["carrot"])
+        drift[w] = float(np.linalg.norm(f - p, axis=1).mean())
+    assert drift[100.0] < 0.5 and drift[100.0] < drift[0.0] / 4  # measured: 0.20 m against 2.25 m
+    for bad in (dict(prior_anchor=-1.0), dict(prior_anchor=1.0, prior="none"), dict(prior_anchor=1.0, algo="ppo")):
+        with pytest.raises(ValueError, match="prior_anchor"):
+            HiCrowdTrainOptions(**{**TINY, **bad}).resolved()
+
+
 # ------------------------------------------------------------------------------------------------ SB3 adapter
 def test_sb3_adapter_separates_truncation_from_termination():
     env = make_hicrowd_env(2, setting="offline", episodes=[empty_episode(), empty_episode(pedestrian=True)])
@@ -205,6 +227,8 @@ def test_cli_train_runs(tmp_path, capsys):
     assert "--prior applies to SAC only" in capsys.readouterr().err
     assert main(["train", "sarl", "--lambda-f", "1", "--out", str(tmp_path / "x")]) == 2
     assert "only apply to hicrowd" in capsys.readouterr().err
+    assert main(["train", "sarl", "--prior-anchor", "1", "--out", str(tmp_path / "x")]) == 2
+    assert "--prior-anchor" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------------------------------------ checkpoints

@@ -102,6 +102,12 @@ class HiCrowdTrainOptions:
     """SAC actor prior (`crowdzoo.policies.hicrowd.prior_offset`): "goal" learns a residual on aiming at the goal
     (capped at 4 m), "carrot" on aiming at least 1 m ahead towards it, "none" learns the follow point from
     scratch. PPO always uses "none"."""
+    prior_anchor: float = 0.0
+    """SAC with a prior: weight (per m²) of an L2 anchor that pulls the deterministic follow point towards the
+    prior's point, w · mean ‖f(s) − p(s)‖² over each actor minibatch, added to SAC's actor loss (the critics and α
+    are untouched). 0 is plain SAC. A residual policy needs it where the prior is already good: without it the
+    actor's first updates, against critics fitted on random follow points, fall far below its prior (ETH-UCY
+    online, carrot prior: held-out success 0.68 -> 0.35-0.48 over the first 10k transitions)."""
     mpc_options: dict = field(default_factory=dict)
     """Passed to `SamplingMPC` in training, and recorded in the checkpoint for deployment."""
     torch_threads: int = 1
@@ -138,6 +144,10 @@ class HiCrowdTrainOptions:
             raise ValueError(f"ent_coef_init must be a positive number, got {o.ent_coef_init}")
         if o.prior not in PRIORS:
             raise ValueError(f"unknown prior {o.prior!r}; valid priors are {list(PRIORS)}")
+        if not (o.prior_anchor >= 0 and math.isfinite(o.prior_anchor)):
+            raise ValueError(f"prior_anchor must be a number ≥ 0, got {o.prior_anchor}")
+        if o.prior_anchor > 0 and (o.algo != "sac" or o.prior == "none"):
+            raise ValueError("prior_anchor needs --algo sac and a prior (goal or carrot) to anchor to")
         if o.algo == "ppo":
             o.prior = "none"
         o.out = o.out or f"runs/hicrowd/{o.dataset}_{o.setting}_{o.algo}_seed{o.seed}"
@@ -296,12 +306,27 @@ def _prior_policy_class(spec: dict):
     tanh squashing, so the deterministic action is exactly `actor_follow_points` of the same weights."""
     from stable_baselines3.sac.policies import Actor, SACPolicy
 
-    from crowdzoo.policies.hicrowd import prior_offset
+    import torch
+
+    from crowdzoo.policies.hicrowd import PRIOR_MIN_DISTANCE, goal_prior_point, prior_offset
 
     class PriorActor(Actor):
+        anchor_obs = None
+        """The observations of the last forward pass that builds a graph (SAC's actor-loss minibatch)."""
+
         def get_action_dist_params(self, obs):
             mean, log_std, kwargs = super().get_action_dist_params(obs)
+            if torch.is_grad_enabled():
+                self.anchor_obs = obs
             return mean + prior_offset(obs, spec), log_std, kwargs
+
+        def anchor_loss(self, weight: float):
+            """weight · mean ‖f − p‖² of the deterministic follow point f and the prior's p on `anchor_obs` (m²)."""
+            obs = self.anchor_obs
+            mean, _, _ = super().get_action_dist_params(obs)  # the residual, pre-tanh
+            p = goal_prior_point(obs, spec["bound"], PRIOR_MIN_DISTANCE[spec["prior"]])
+            f = spec["bound"] * torch.tanh(mean + prior_offset(obs, spec))
+            return weight * ((f - p) ** 2).sum(-1).mean()
 
     class PriorSACPolicy(SACPolicy):
         def make_actor(self, features_extractor=None):
@@ -325,7 +350,25 @@ def make_sac(o: HiCrowdTrainOptions, env):
     )
     model.set_learning_rates(sac.lr_actor, sac.lr_critic, sac.lr_entropy)
     model.actor_warmup = int(o.learning_starts + o.actor_warmup)
+    if o.prior_anchor > 0:
+        _anchor(model.actor, float(o.prior_anchor))
     return model
+
+
+def _anchor(actor, weight: float) -> None:
+    """Add `PriorActor.anchor_loss` to SAC's actor gradient: SB3 calls the actor optimizer's step right after
+    backpropagating its actor loss, so the anchor's gradient is accumulated there, on the same minibatch, and
+    both are applied in one Adam step."""
+    opt = actor.optimizer
+    step = opt.step
+
+    def anchored_step(*args, **kwargs):
+        if actor.anchor_obs is not None:
+            actor.anchor_loss(weight).backward()
+            actor.anchor_obs = None
+        return step(*args, **kwargs)
+
+    opt.step = anchored_step
 
 
 def sac_actor(model, spec: dict):
@@ -487,6 +530,8 @@ def options_from_args(args) -> HiCrowdTrainOptions:
         if o.algo != "sac":
             raise ValueError(f"--prior applies to SAC only; PPO learns the follow point from scratch (got --algo {o.algo})")
         o.prior = args.prior
+    if getattr(args, "prior_anchor", None) is not None:
+        o.prior_anchor = float(args.prior_anchor)
     if getattr(args, "mpc_safety", None) not in (None, "all"):
         o.mpc_options = {**o.mpc_options, "safety": args.mpc_safety}
     return o
