@@ -94,3 +94,17 @@ def test_eval_with_the_acceleration_limited_robot(tmp_path, capsys):
     assert data["robot"] == "accel-limited" and data["episodes"] == 2
     with pytest.raises(SystemExit):
         main(["eval", "--policy", "mpc", "--robot", "rocket"])
+
+
+def test_data_reachability(eth_ucy_dir, tmp_path, capsys):
+    out = tmp_path / "reach.json"
+    assert main(["data", "reachability", "--dataset", "eth_ucy", "--data-dir", str(eth_ucy_dir), "--episodes", "6",
+                 "--json", str(out), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "solvable by any robot" in text and "upper bound" in text
+    d = json.loads(out.read_text())
+    assert d["episodes"] == 6 and len(d["per_episode"]) == 6 and d["bound"] is True
+    assert d["manifest_version"] >= 2 and 0.0 <= d["solvable"] <= 1.0
+    assert d["solvable"] == sum(p["solvable"] for p in d["per_episode"]) / 6
+    assert main(["data", "reachability", "--episodes", "1", "--resolution", "0", "--quiet"]) == 2
+    assert "resolution" in capsys.readouterr().err
