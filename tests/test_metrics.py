@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 import pytest
 
 from crowdzoo.eval.metrics import EpisodeRecord, aggregate, format_table
@@ -41,7 +43,7 @@ def test_aggregate_edge_cases():
 
 
 def test_policies_registered():
-    assert {"straight", "orca", "mpc", "mpc-nearest"} <= set(policy_names())
+    assert {"straight", "orca", "mpc", "mpc-nearest", "mpc-carrot"} <= set(policy_names())
     with pytest.raises(ValueError, match="valid policies"):
         make_policy("teleport")
 
@@ -74,3 +76,21 @@ def test_evaluation_records_match_a_manual_rollout():
         assert r.min_distance <= mind + 1e-12
         want = "collision" if info["robot_0"]["collision"] else ("success" if info["robot_0"]["goal"] else "timeout")
         assert r.outcome == want
+
+
+def test_mpc_carrot_aims_past_a_near_goal_and_at_a_middle_one():
+    """`mpc-carrot` is `mpc-nearest` with the carrot prior's follow point: the goal itself when it lies 1-4 m away,
+    1 m ahead towards it when it is nearer."""
+    from crowdzoo.core.observation import split_observation
+
+    from crowdzoo.envs.vector import CrowdVectorEnv
+
+    venv = CrowdVectorEnv(2, episodes=get_episodes("synthetic", "test"))
+    obs, _ = venv.reset(seed=0)
+    obs = np.asarray(obs, np.float64).copy()
+    g = split_observation(obs).goal
+    carrot, nearest = make_policy("mpc-carrot"), make_policy("mpc-nearest")
+    for dist, same in ((2.5, True), (0.5, False)):
+        obs[:, 4:6] = g / np.linalg.norm(g, axis=1, keepdims=True) * dist
+        a, b = carrot.act(obs), nearest.act(obs)
+        assert np.array_equal(a, b) == same, dist

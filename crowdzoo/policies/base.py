@@ -38,6 +38,7 @@ BUILTIN = {
     "orca": "crowdzoo.policies.baselines",
     "mpc": "crowdzoo.policies.mpc_policy",
     "mpc-nearest": "crowdzoo.policies.mpc_policy",
+    "mpc-carrot": "crowdzoo.policies.mpc_policy",
     "hicrowd": "crowdzoo.policies.hicrowd",
     "sarl": "crowdzoo.policies.sarl",
     "crowdattn": "crowdzoo.policies.crowdattn",

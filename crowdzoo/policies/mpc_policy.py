@@ -42,3 +42,23 @@ class NearestMPCPolicy(MPCPolicy):
     def __init__(self, config: Config = DEFAULT, **mpc_options):
         super().__init__(config, **{"safety": "nearest", **mpc_options})
 
+
+
+@register("mpc-carrot")
+class CarrotMPCPolicy(NearestMPCPolicy):
+    """`mpc-nearest` aimed at the HiCrowd "carrot" prior's point instead of the goal: towards the goal, at the
+    goal's distance clipped to [`CARROT_DISTANCE`, 4 m] (`crowdzoo.policies.hicrowd.goal_prior_point`). That is
+    the point an untrained HiCrowd actor with ``--prior carrot`` picks, here recomputed at every control step
+    rather than held for a decision's 10, so it is the baseline that shows what such a HiCrowd's training added."""
+
+    name = "mpc-carrot"
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        from crowdzoo.policies.hicrowd import PRIOR_MIN_DISTANCE, goal_prior_point
+
+        obs = np.asarray(obs, np.float64)
+        parts = split_observation(obs)
+        point = goal_prior_point(obs, self.config.world.observation_radius, PRIOR_MIN_DISTANCE["carrot"])
+        return self.mpc.solve(
+            point, parts.humans[..., 0:2], parts.humans[..., 2:4], parts.mask > 0.5, prev_control=parts.robot[:, 0:2]
+        )
