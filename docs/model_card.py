@@ -41,6 +41,15 @@ def _algorithm(opts: dict) -> str:
 
 
 def _actor(opts: dict) -> str:
+    text = _prior(opts)
+    w = float(opts.get("prior_anchor") or 0.0)
+    if w > 0:
+        text += (f"; anchored to the prior (`--prior-anchor {w:g}`): SAC's actor loss gains "
+                 f"{w:g} · mean ‖f − p‖² (m²) over each minibatch")
+    return text
+
+
+def _prior(opts: dict) -> str:
     if opts.get("prior") == "goal":
         return ("residual on the goal prior (`prior: goal`): follow point = 5 m · tanh(net(obs) + atanh(p/5)), p the "
                 "goal capped at 4 m; the untrained actor aims where the MPC baseline does")
