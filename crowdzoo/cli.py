@@ -42,7 +42,6 @@ def cmd_eval(args) -> int:
     from crowdzoo.eval.metrics import format_table
     from crowdzoo.eval.runner import evaluate
     from crowdzoo.policies.base import make_policy
-    from crowdzoo.scenarios.eth_ucy import MANIFEST_VERSION
 
     episodes = _episodes(args)
     n = len(episodes) if args.episodes is None else min(args.episodes, len(episodes))
@@ -62,7 +61,7 @@ def cmd_eval(args) -> int:
             "robot": getattr(args, "robot", "paper"),
             "checkpoint": getattr(args, "checkpoint", None),
             "episodes": n,
-            **({"manifest_version": MANIFEST_VERSION} if args.dataset == "eth_ucy" else {}),
+            **_manifest_meta(args.dataset),
             "metrics": result.metrics,
             "records": [r.to_json() for r in result.records],
         }
@@ -70,6 +69,15 @@ def cmd_eval(args) -> int:
         Path(args.json).write_text(json.dumps(out, indent=1, allow_nan=True))
         print(f"wrote {args.json}")
     return 0
+
+
+def _manifest_meta(dataset: str) -> dict:
+    """{"manifest_version": N} for ETH-UCY results (its episodes depend on the manifest), else {}."""
+    if dataset != "eth_ucy":
+        return {}
+    from crowdzoo.scenarios.eth_ucy import MANIFEST_VERSION
+
+    return {"manifest_version": MANIFEST_VERSION}
 
 
 def _policy_kwargs(args) -> dict:
@@ -163,10 +171,7 @@ def cmd_data_reachability(args) -> int:
     summary = reachability_summary(episodes, resolution=args.resolution, bound=not args.estimate,
                                    progress=not args.quiet)
     if args.json:
-        from crowdzoo.scenarios.eth_ucy import MANIFEST_VERSION
-
-        meta = {"dataset": args.dataset, "split": args.split,
-                **({"manifest_version": MANIFEST_VERSION} if args.dataset == "eth_ucy" else {})}
+        meta = {"dataset": args.dataset, "split": args.split, **_manifest_meta(args.dataset)}
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps({**meta, **summary}, indent=1))
     print(format_summary(summary, f"offline reachability, {args.dataset} {args.split}"))

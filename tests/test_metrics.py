@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 import pytest
 
 from crowdzoo.eval.metrics import EpisodeRecord, aggregate, format_table
@@ -82,7 +81,6 @@ def test_mpc_carrot_aims_past_a_near_goal_and_at_a_middle_one():
     """`mpc-carrot` is `mpc-nearest` with the carrot prior's follow point: the goal itself when it lies 1-4 m away,
     1 m ahead towards it when it is nearer."""
     from crowdzoo.core.observation import split_observation
-
     from crowdzoo.envs.vector import CrowdVectorEnv
 
     venv = CrowdVectorEnv(2, episodes=get_episodes("synthetic", "test"))

@@ -152,13 +152,18 @@ def _grow(start_cell, goal_xy, pos, active, max_steps, x0, y0, h, nx, ny, step_c
     return -1, -1
 
 
+def _cell_size(resolution) -> float:
+    h = float(resolution)
+    if not (h > 0 and math.isfinite(h)):
+        raise ValueError(f"resolution must be a positive number of metres, got {resolution!r}")
+    return h
+
+
 def offline_reachability(episode, *, config: Config = DEFAULT, resolution: float = 0.05,
                          bound: bool = True) -> Reachability:
     """Whether any robot with speed ≤ v_max could solve `episode` against its recorded pedestrians (see the module
     docstring). `resolution` is the cell size h (m); `bound` keeps the answer an upper bound (the default)."""
-    h = float(resolution)
-    if not (h > 0 and math.isfinite(h)):
-        raise ValueError(f"resolution must be a positive number of metres, got {resolution!r}")
+    h = _cell_size(resolution)
     w = config.world
     step = config.robot.v_max * w.dt
     half_diag = h / math.sqrt(2.0)
@@ -201,8 +206,7 @@ def reachability_summary(episodes: Sequence, *, config: Config = DEFAULT, resolu
     each episode's result."""
     from tqdm.auto import tqdm
 
-    if not (float(resolution) > 0 and math.isfinite(float(resolution))):
-        raise ValueError(f"resolution must be a positive number of metres, got {resolution!r}")
+    _cell_size(resolution)  # refuse a bad one before the first episode
     results = []
     with tqdm(total=len(episodes), desc="reachability", disable=not progress, unit="ep") as bar:
         for ep in episodes:

@@ -24,11 +24,15 @@ class MPCPolicy:
     def reset(self, env_ids=None) -> None:
         pass
 
+    def follow_point(self, obs: np.ndarray, parts) -> np.ndarray:
+        """The MPC's follow point (B, 2) in the robot frame: the goal."""
+        return parts.goal
+
     def act(self, obs: np.ndarray) -> np.ndarray:
-        parts = split_observation(np.asarray(obs, np.float64))
-        return self.mpc.solve(
-            parts.goal, parts.humans[..., 0:2], parts.humans[..., 2:4], parts.mask > 0.5, prev_control=parts.robot[:, 0:2]
-        )
+        obs = np.asarray(obs, np.float64)
+        parts = split_observation(obs)
+        return self.mpc.solve(self.follow_point(obs, parts), parts.humans[..., 0:2], parts.humans[..., 2:4],
+                              parts.mask > 0.5, prev_control=parts.robot[:, 0:2])
 
 
 @register("mpc-nearest")
@@ -43,7 +47,6 @@ class NearestMPCPolicy(MPCPolicy):
         super().__init__(config, **{"safety": "nearest", **mpc_options})
 
 
-
 @register("mpc-carrot")
 class CarrotMPCPolicy(NearestMPCPolicy):
     """`mpc-nearest` aimed at the HiCrowd "carrot" prior's point instead of the goal: towards the goal, at the
@@ -53,12 +56,7 @@ class CarrotMPCPolicy(NearestMPCPolicy):
 
     name = "mpc-carrot"
 
-    def act(self, obs: np.ndarray) -> np.ndarray:
+    def follow_point(self, obs: np.ndarray, parts) -> np.ndarray:
         from crowdzoo.policies.hicrowd import PRIOR_MIN_DISTANCE, goal_prior_point
 
-        obs = np.asarray(obs, np.float64)
-        parts = split_observation(obs)
-        point = goal_prior_point(obs, self.config.world.observation_radius, PRIOR_MIN_DISTANCE["carrot"])
-        return self.mpc.solve(
-            point, parts.humans[..., 0:2], parts.humans[..., 2:4], parts.mask > 0.5, prev_control=parts.robot[:, 0:2]
-        )
+        return goal_prior_point(obs, self.config.world.observation_radius, PRIOR_MIN_DISTANCE["carrot"])
