@@ -190,7 +190,9 @@ def cmd_train(args) -> int:
     from crowdzoo._optional import import_train_module
 
     only_hicrowd = [f for f, v in (("--algo", args.algo), ("--lambda-f", args.lambda_f),
-                                   ("--mpc-safety", args.mpc_safety), ("--prior", args.prior),
+                                   ("--mpc-safety", args.mpc_safety), ("--mpc-safety-weight", args.mpc_safety_weight),
+                                   ("--mpc-margin", args.mpc_margin), ("--mpc-margin-weight", args.mpc_margin_weight),
+                                   ("--prior", args.prior),
                                    ("--prior-anchor", args.prior_anchor)) if v is not None]
     if args.method != "hicrowd" and only_hicrowd:
         print(f"crowdzoo train {args.method}: {', '.join(only_hicrowd)} only apply to hicrowd", file=sys.stderr)
@@ -263,6 +265,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--eval-episodes", type=int, default=None, help="held-out episodes per learning-curve point")
     t.add_argument("--mpc-safety", default=None, choices=["all", "nearest"],
                    help="hicrowd: J_safe of its MPC over all observed pedestrians (the paper, default) or the nearest")
+    t.add_argument("--mpc-safety-weight", type=float, default=None, metavar="W",
+                   help="hicrowd: weight of J_safe's exp(d_c - d) term (default 1, the paper's)")
+    t.add_argument("--mpc-margin", type=float, default=None, metavar="M",
+                   help="hicrowd: distance (m) inside which its MPC adds the margin penalty K*(M - d) (default off)")
+    t.add_argument("--mpc-margin-weight", type=float, default=None, metavar="K",
+                   help="hicrowd: weight of the margin penalty, per m inside the margin (default 0, off)")
     t.add_argument("--prior", default=None, choices=["goal", "carrot", "none"],
                    help="hicrowd SAC: the actor learns a residual on aiming at the goal (default), on aiming 1 m "
                         "ahead towards it (carrot), or from scratch (none)")

@@ -42,7 +42,7 @@ def test_aggregate_edge_cases():
 
 
 def test_policies_registered():
-    assert {"straight", "orca", "mpc", "mpc-nearest", "mpc-carrot"} <= set(policy_names())
+    assert {"straight", "orca", "mpc", "mpc-nearest", "mpc-carrot", "mpc-margin"} <= set(policy_names())
     with pytest.raises(ValueError, match="valid policies"):
         make_policy("teleport")
 
@@ -92,3 +92,18 @@ def test_mpc_carrot_aims_past_a_near_goal_and_at_a_middle_one():
         obs[:, 4:6] = g / np.linalg.norm(g, axis=1, keepdims=True) * dist
         a, b = carrot.act(obs), nearest.act(obs)
         assert np.array_equal(a, b) == same, dist
+
+
+def test_mpc_margin_is_mpc_carrot_with_the_margin_cost_and_crosses_faster():
+    """`mpc-margin` plans with `MARGIN_MPC`; on synthetic test episodes (online) it reaches the goal at least as
+    often as `mpc-carrot`, the paper's soft cost with the same follow point, and clearly sooner."""
+    from crowdzoo.policies.mpc_policy import MARGIN_MPC
+
+    policy = make_policy("mpc-margin")
+    assert (policy.mpc.safety, policy.mpc.safety_weight, policy.mpc.margin, policy.mpc.margin_weight) == (
+        MARGIN_MPC["safety"], MARGIN_MPC["safety_weight"], MARGIN_MPC["margin"], MARGIN_MPC["margin_weight"])
+    eps = get_episodes("synthetic", "test")[:24]
+    margin = evaluate(policy, eps, human_policy="orca", num_envs=8).metrics
+    carrot = evaluate(make_policy("mpc-carrot"), eps, human_policy="orca", num_envs=8).metrics
+    assert margin["SR"] >= carrot["SR"]
+    assert margin["NT"] < 0.85 * carrot["NT"], (margin, carrot)

@@ -420,6 +420,50 @@ def test_nearest_safety_counts_only_the_closest_pedestrian():
         SamplingMPC(safety="closest")
 
 
+
+def test_margin_cost_is_the_documented_term_and_off_by_default():
+    """Each pedestrian's J_safe term is w_s·exp(d_c − d) + w_m·max(0, m − d); w_s = 1 and w_m = 0 is the
+    paper's cost bit for bit (plans included), and w_s = 0 leaves only the margin penalty."""
+    rng = np.random.default_rng(5)
+    follow, hp, hv, mask = random_scene(rng, 4, 8)
+    paper = SamplingMPC()
+    same = SamplingMPC(safety_weight=1.0, margin=0.0, margin_weight=0.0)
+    for a, b in zip(paper.plan(follow, hp, hv, mask), same.plan(follow, hp, hv, mask)):
+        assert np.array_equal(a, b)
+    ctrl = np.zeros((1, 1, H, 2))  # stand still: every distance is known
+    f = np.array([[3.0, 0.0]])
+    dist = np.array([0.55, 0.9, 2.0])
+    p = np.stack([dist, np.zeros(3)], axis=-1)[None]
+    v0, m3 = np.zeros_like(p), np.ones((1, 3), bool)
+    beta = MPC.beta ** np.arange(H)
+    d_c = MPC.collision_distance
+    for w_s, m, w_m in ((0.1, 0.6, 20.0), (0.5, 1.0, 3.0), (0.0, 0.6, 20.0), (1.0, 0.7, 0.0)):
+        term = w_s * np.exp(d_c - dist) + w_m * np.maximum(0.0, m - dist)
+        got = SamplingMPC(safety_weight=w_s, margin=m, margin_weight=w_m).evaluate(ctrl, f, p, v0, m3)[0, 0]
+        assert got == pytest.approx(3.0 + beta.sum() * term.sum(), rel=1e-12)
+        near = SamplingMPC(safety="nearest", safety_weight=w_s, margin=m, margin_weight=w_m)
+        assert near.evaluate(ctrl, f, p, v0, m3)[0, 0] == pytest.approx(3.0 + beta.sum() * term.max(), rel=1e-12)
+    for bad in ({"safety_weight": -0.1}, {"margin": -1.0}, {"margin_weight": math.nan}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            SamplingMPC(**bad)
+
+
+def test_margin_cost_passes_a_bystander_the_paper_cost_keeps_away_from():
+    """A pedestrian standing 0.9 m beside the robot's straight line: the paper's J_safe (nearest pedestrian)
+    swerves half a metre away; with the margin cost (`MARGIN_MPC`) the robot keeps close to its line."""
+    from crowdzoo.policies.mpc_policy import MARGIN_MPC
+
+    f = np.array([[4.0, 0.0]])
+    hp, hv, mask = np.array([[[0.8, 0.9]]]), np.zeros((1, 1, 2)), np.ones((1, 1), bool)
+    paper = SamplingMPC(safety="nearest").plan(f, hp, hv, mask)[1][0]
+    margin = SamplingMPC(**MARGIN_MPC).plan(f, hp, hv, mask)[1][0]
+    assert margin[-1, 0] > 0.95 and abs(margin[-1, 1]) < 0.15  # ~1 m ahead in the horizon, 0.1 m off the line
+    assert abs(paper[-1, 1]) > 0.3
+    # and inside the margin it still refuses contact: a pedestrian right on the line is passed, not touched
+    hp = np.array([[[0.7, 0.0]]])
+    path = SamplingMPC(**MARGIN_MPC).plan(f, hp, hv, mask)[1][0]
+    assert np.min(np.linalg.norm(path[1:, :2] - hp[0, 0], axis=1)) > MPC.collision_distance
+
 # --------------------------------------------------------------------------------------------- acceleration limits
 LIMITED = RobotConfig(max_accel=0.5, max_yaw_accel=3.0)
 

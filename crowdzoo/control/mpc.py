@@ -20,6 +20,18 @@ with β (`MPCConfig.beta`) and d_c (`MPCConfig.collision_distance`). The public 
 pedestrian only; crowdzoo sums over all observed ones, as the paper's equation writes it, unless
 ``safety="nearest"`` asks for the public code's term (Σ_τ β^τ max_i exp(d_c − d_τ^i)).
 
+The margin cost (crowdzoo's, off by default). The paper's J_safe is soft everywhere: it charges as much for a
+pedestrian 1.5 m away as for a 1 m of lost progress (e^{−1} ≈ 0.37 per step, ≈ 2.4 over the discounted
+horizon), so in a crowd the robot keeps its distance, circles and times out, yet nothing in it forbids the last
+few centimetres before contact. ``safety_weight`` w_s and ``margin`` m with ``margin_weight`` w_m reshape each
+pedestrian's term to::
+
+    w_s · exp(d_c − d) + w_m · max(0, m − d)
+
+a weak repulsion plus a steep hinge inside m (> d_c, so it bites before contact). With w_s = 1 and w_m = 0 it
+is the paper's term, bit for bit (w_s folds into the exponent as d_c + ln w_s). `crowdzoo.policies.mpc_policy`
+holds the tuned values (`MARGIN_MPC`) and why.
+
 Solver
 ------
 Sampling, deterministic, numba-compiled, each environment solved on its own (a batch equals single calls
@@ -306,7 +318,7 @@ def _follow_smooth(path, ctrl, fx, fy, w_smooth, prev, has_prev):
 
 
 @numba.njit(cache=True)
-def _safe_from(path, qx, qy, n, beta_pow, d_c, nearest, start, safe, head, bound, cum):
+def _safe_from(path, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, start, safe, head, bound, cum):
     """Continue J_safe from step `start` (partial sum `safe`), writing partial sums to cum (H,).
 
     Returns (safe, steps done): stops early, with the partial sum, once head + safe ≥ bound.
@@ -321,7 +333,10 @@ def _safe_from(path, qx, qy, n, beta_pow, d_c, nearest, start, safe, head, bound
         for i in range(n):
             dx = px - qx[t, i]
             dy = py - qy[t, i]
-            e = math.exp(d_c - math.sqrt(dx * dx + dy * dy))
+            d = math.sqrt(dx * dx + dy * dy)
+            e = math.exp(d_c - d)
+            if d < margin:
+                e += w_margin * (margin - d)
             if nearest:
                 s = max(s, e)
             else:
@@ -334,17 +349,17 @@ def _safe_from(path, qx, qy, n, beta_pow, d_c, nearest, start, safe, head, bound
 
 
 @numba.njit(cache=True)
-def _sequence_cost(path, ctrl, fx, fy, qx, qy, n, beta_pow, d_c, nearest, w_smooth, prev, has_prev, bound, cum):
+def _sequence_cost(path, ctrl, fx, fy, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, w_smooth, prev, has_prev, bound, cum):
     """J (+ w_smooth S) = (J_follow + w_smooth S) + J_safe; +inf as soon as a partial sum reaches `bound`."""
     head = _follow_smooth(path, ctrl, fx, fy, w_smooth, prev, has_prev)
-    safe, done = _safe_from(path, qx, qy, n, beta_pow, d_c, nearest, 0, 0.0, head, bound, cum)
+    safe, done = _safe_from(path, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, 0, 0.0, head, bound, cum)
     if done < beta_pow.shape[0] or head + safe >= bound:
         return math.inf
     return head + safe
 
 
 @numba.njit(cache=True)
-def _evaluate_kernel(controls, follow, hp, hv, mask, prev, has_prev, dt, beta_pow, d_c, nearest, w_smooth, out):
+def _evaluate_kernel(controls, follow, hp, hv, mask, prev, has_prev, dt, beta_pow, d_c, nearest, margin, w_margin, w_smooth, out):
     """Full cost of given sequences controls (B, C, H, 2) -> out (B, C)."""
     B, C, H = controls.shape[0], controls.shape[1], controls.shape[2]
     K = hp.shape[1]
@@ -357,7 +372,7 @@ def _evaluate_kernel(controls, follow, hp, hv, mask, prev, has_prev, dt, beta_po
         for c in range(C):
             _rollout_one(controls[b, c], 0.0, 0.0, 0.0, dt, True, path)
             out[b, c] = _sequence_cost(
-                path, controls[b, c], follow[b, 0], follow[b, 1], qx, qy, n, beta_pow, d_c, nearest, w_smooth,
+                path, controls[b, c], follow[b, 0], follow[b, 1], qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, w_smooth,
                 prev[b], has_prev, math.inf, cum,
             )
 
@@ -392,7 +407,7 @@ def _ramp(target, start, v0, w0, dv, dw, v_min, v_max, w_max, out, path, dt):
 @numba.njit(cache=True)
 def _solve_one(
     fx, fy, hp, hv, mask, prev, has_prev, base_ctrl, base_path, base_shared, noise, scales,
-    dt, beta_pow, d_c, nearest, w_smooth, v_min, v_max, w_max, limited, dv, dw, best_ctrl, best_path,
+    dt, beta_pow, d_c, nearest, margin, w_margin, w_smooth, v_min, v_max, w_max, limited, dv, dw, best_ctrl, best_path,
 ):
     C, H = base_ctrl.shape[0], base_ctrl.shape[1]
     K = hp.shape[0]
@@ -415,7 +430,7 @@ def _solve_one(
             cand[t, 0] = v0
             cand[t, 1] = w0
         _rollout_one(cand, 0.0, 0.0, 0.0, dt, True, cand_path)
-        best = _sequence_cost(cand_path, cand, fx, fy, qx, qy, n, beta_pow, d_c, nearest, w_smooth, prev, has_prev,
+        best = _sequence_cost(cand_path, cand, fx, fy, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, w_smooth, prev, has_prev,
                               math.inf, cum)
         best_ctrl[:] = cand
         best_path[:] = cand_path
@@ -437,7 +452,7 @@ def _solve_one(
         head = _follow_smooth(c_path, c_ctrl, fx, fy, w_smooth, prev, has_prev)
         start = valid
         safe = cum[start - 1] if start > 0 else 0.0
-        safe, done = _safe_from(c_path, qx, qy, n, beta_pow, d_c, nearest, start, safe, head, best, cum)
+        safe, done = _safe_from(c_path, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, start, safe, head, best, cum)
         valid = done
         if done == H and (head + safe < best or not found):  # (`not found`: keep the first even if it overflowed)
             best = head + safe
@@ -459,7 +474,7 @@ def _solve_one(
                 _ramp(cand, 0, v0, w0, dv, dw, v_min, v_max, w_max, cand, cand_path, dt)
             else:
                 _rollout_one(cand, 0.0, 0.0, 0.0, dt, True, cand_path)
-            cost = _sequence_cost(cand_path, cand, fx, fy, qx, qy, n, beta_pow, d_c, nearest, w_smooth, prev, has_prev,
+            cost = _sequence_cost(cand_path, cand, fx, fy, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, w_smooth, prev, has_prev,
                                   best, cum)
             if cost < best:
                 best = cost
@@ -471,12 +486,12 @@ def _solve_one(
 @numba.njit(cache=True)
 def _solve_kernel(
     follow, hp, hv, mask, prev, has_prev, base_ctrl, base_path, base_shared, noise, scales,
-    dt, beta_pow, d_c, nearest, w_smooth, v_min, v_max, w_max, limited, dv, dw, out_ctrl, out_path, out_cost,
+    dt, beta_pow, d_c, nearest, margin, w_margin, w_smooth, v_min, v_max, w_max, limited, dv, dw, out_ctrl, out_path, out_cost,
 ):
     for b in range(follow.shape[0]):
         out_cost[b] = _solve_one(
             follow[b, 0], follow[b, 1], hp[b], hv[b], mask[b], prev[b], has_prev, base_ctrl, base_path,
-            base_shared, noise, scales, dt, beta_pow, d_c, nearest, w_smooth, v_min, v_max, w_max, limited, dv, dw,
+            base_shared, noise, scales, dt, beta_pow, d_c, nearest, margin, w_margin, w_smooth, v_min, v_max, w_max, limited, dv, dw,
             out_ctrl[b], out_path[b],
         )
 
@@ -510,6 +525,10 @@ class SamplingMPC:
             paper's J exactly.
         safety: "all" sums J_safe's exp(d_c − d) over every observed pedestrian (the paper's equation);
             "nearest" takes only the nearest pedestrian at each step (the public HiCrowd code).
+        safety_weight: w_s on J_safe's exp(d_c − d) term; 1 is the paper's cost, 0 drops the term.
+        margin: m (m), the distance below which the margin penalty w_m·max(0, m − d) adds to each pedestrian's
+            J_safe term (module docstring); 0 turns it off.
+        margin_weight: w_m (cost per m inside the margin); 0 turns the penalty off.
         seed: seed of the fixed perturbation set (drawn once, here).
     """
 
@@ -529,6 +548,9 @@ class SamplingMPC:
         refine_knots: int = 3,
         smooth_weight: float = 0.0,
         safety: str = "all",
+        safety_weight: float = 1.0,
+        margin: float = 0.0,
+        margin_weight: float = 0.0,
         seed: int = 0,
     ) -> None:
         if not isinstance(mpc, MPCConfig):
@@ -558,6 +580,14 @@ class SamplingMPC:
         self.smooth_weight = float(smooth_weight)
         self.safety = safety
         self._nearest = safety == "nearest"
+        for name, val in (("safety_weight", safety_weight), ("margin", margin), ("margin_weight", margin_weight)):
+            if not (val >= 0.0 and math.isfinite(val)):
+                raise ValueError(f"{name} must be finite and ≥ 0, got {val}")
+        self.safety_weight = float(safety_weight)
+        self.margin = float(margin)
+        self.margin_weight = float(margin_weight)
+        # w · exp(d_c − d) = exp(d_c + ln w − d): the weight folds into the exponent (exactly d_c when w = 1)
+        self._d_c = float(mpc.collision_distance) + math.log(self.safety_weight) if safety_weight > 0 else -math.inf
 
         arcs = np.repeat(hicrowd_arc_grid(robot)[:, None, :], H, axis=1)
         sets = [arcs]
@@ -655,7 +685,7 @@ class SamplingMPC:
         _solve_kernel(
             follow, hp, hv, mask, prev, has_prev, self.candidates, self._candidate_paths, self._shared,
             self._noise, self._scales,
-            self.dt, self._beta_pow, float(self.mpc.collision_distance), self._nearest, self.smooth_weight,
+            self.dt, self._beta_pow, self._d_c, self._nearest, self.margin, self.margin_weight, self.smooth_weight,
             float(r.v_min), float(r.v_max), float(r.omega_max), r.accel_limited, self._dv, self._dw, ctrl, path, cost,
         )
         return ctrl, path, cost
@@ -697,6 +727,6 @@ class SamplingMPC:
         out = np.empty(controls.shape[:2])
         _evaluate_kernel(
             controls, follow, hp, hv, mask, prev, has_prev, self.dt, self._beta_pow,
-            float(self.mpc.collision_distance), self._nearest, self.smooth_weight, out,
+            self._d_c, self._nearest, self.margin, self.margin_weight, self.smooth_weight, out,
         )
         return out

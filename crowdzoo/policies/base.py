@@ -39,6 +39,7 @@ BUILTIN = {
     "mpc": "crowdzoo.policies.mpc_policy",
     "mpc-nearest": "crowdzoo.policies.mpc_policy",
     "mpc-carrot": "crowdzoo.policies.mpc_policy",
+    "mpc-margin": "crowdzoo.policies.mpc_policy",
     "hicrowd": "crowdzoo.policies.hicrowd",
     "sarl": "crowdzoo.policies.sarl",
     "crowdattn": "crowdzoo.policies.crowdattn",

@@ -60,3 +60,25 @@ class CarrotMPCPolicy(NearestMPCPolicy):
         from crowdzoo.policies.hicrowd import PRIOR_MIN_DISTANCE, goal_prior_point
 
         return goal_prior_point(obs, self.config.world.observation_radius, PRIOR_MIN_DISTANCE["carrot"])
+
+
+MARGIN_MPC = {"safety": "nearest", "safety_weight": 0.1, "margin": 0.6, "margin_weight": 20.0}
+"""`SamplingMPC` options of the margin cost (`crowdzoo.control.mpc`, module docstring): per step, the nearest
+pedestrian costs 0.1 · exp(d_c − d) + 20 · max(0, 0.6 m − d), so the robot no longer keeps metres away from the
+crowd, but a plan that comes within 0.1 m of contact costs more than 1 m of lost progress. Chosen by a sweep of
+`mpc-margin` on 200 evenly spaced ETH-UCY *train* episodes per setting (w_s ∈ {0, 0.02, 0.05, 0.1, 0.2, 0.3, 1},
+m ∈ {0.5, 0.55, 0.6, 0.65, 0.7, 0.8}, w_m ∈ {20, 100}, nearest or all pedestrians): success 0.965 online and
+0.935 offline, against 0.775 and 0.74 for the paper's cost (`mpc-carrot`). Margins at d_c (0.5 m) collide
+(0.72–0.89); margins of 0.7 m and more time out again."""
+
+
+@register("mpc-margin")
+class MarginMPCPolicy(CarrotMPCPolicy):
+    """`mpc-carrot` with the margin cost (`MARGIN_MPC`) in place of the paper's J_safe: a weak repulsion plus a
+    steep penalty inside 0.6 m of a pedestrian. The MPC that `--mpc-safety nearest --mpc-safety-weight 0.1
+    --mpc-margin 0.6 --mpc-margin-weight 20` gives a HiCrowd in training."""
+
+    name = "mpc-margin"
+
+    def __init__(self, config: Config = DEFAULT, **mpc_options):
+        super().__init__(config, **{**MARGIN_MPC, **mpc_options})

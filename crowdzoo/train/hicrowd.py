@@ -2,7 +2,8 @@
 
     crowdzoo train hicrowd --algo sac|ppo --dataset synthetic|eth_ucy --setting offline|online
         [--lambda-f X] [--transitions N] [--seed S] [--num-envs B] [--out DIR] [--eval-episodes E]
-        [--mpc-safety all|nearest] [--prior goal|carrot|none]
+        [--mpc-safety all|nearest] [--mpc-safety-weight W] [--mpc-margin M] [--mpc-margin-weight K]
+        [--prior goal|carrot|none]
 
 A transition is one high-level decision (`crowdzoo.envs.hicrowd.HiCrowdDecisionEnv`: a follow point, then 10
 MPC control steps). SAC uses HiCrowd's settings (`SACConfig`: γ 0.99, batch 256, learning rates 3e-4 actor,
@@ -534,6 +535,10 @@ def options_from_args(args) -> HiCrowdTrainOptions:
         o.prior_anchor = float(args.prior_anchor)
     if getattr(args, "mpc_safety", None) not in (None, "all"):
         o.mpc_options = {**o.mpc_options, "safety": args.mpc_safety}
+    for flag, key in (("mpc_safety_weight", "safety_weight"), ("mpc_margin", "margin"),
+                      ("mpc_margin_weight", "margin_weight")):
+        if getattr(args, flag, None) is not None:
+            o.mpc_options = {**o.mpc_options, key: float(getattr(args, flag))}
     return o
 
 
