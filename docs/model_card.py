@@ -20,7 +20,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 SETTING_WORDS = {"online": "online (ORCA pedestrians)", "offline": "offline (replayed tracks)"}
 DATASET_WORDS = {"synthetic": "synthetic", "eth_ucy": "ETH-UCY"}
-LABELS = {"hicrowd": "hicrowd (default SAC checkpoint)", "hicrowd-nearest": "hicrowd (SAC, nearest-pedestrian MPC)"}
+LABELS = {"hicrowd": "hicrowd (default SAC checkpoint)", "hicrowd-nearest": "hicrowd (SAC, nearest-pedestrian MPC)",
+          "hicrowd-anchor": "hicrowd (SAC, nearest-pedestrian MPC, carrot prior + anchor)"}
 
 
 def _row(name: str, m: dict) -> str:
@@ -60,6 +61,18 @@ def _prior(opts: dict) -> str:
     return "the network's output clipped to the ±5 m square (`prior: none`): it starts from no knowledge of the goal"
 
 
+def _mpc(mpc: dict) -> str:
+    if "margin" in mpc:
+        who = "the nearest pedestrian" if mpc.get("safety") == "nearest" else "each observed pedestrian"
+        return (f"the margin cost (`SamplingMPC({', '.join(f'{k}={v!r}' for k, v in mpc.items())})`, "
+                f"`MARGIN_MPC`, recorded in the checkpoint): per step {who} costs "
+                f"{mpc.get('safety_weight', 1.0):g}·exp(d_c − d) + {mpc.get('margin_weight', 0.0):g}·max(0, "
+                f"{mpc['margin']:g} m − d) in place of the paper's exp(d_c − d)")
+    if mpc.get("safety") == "nearest":
+        return "the nearest-pedestrian safety term (`SamplingMPC(safety=\"nearest\")`, recorded in the checkpoint)"
+    return "the default `SamplingMPC` (the paper's J_safe over all observed pedestrians)"
+
+
 def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str], title_extra: str = "") -> str:
     train = json.loads((run / "train.json").read_text())
     curve = json.loads((run / "curve.json").read_text())
@@ -67,6 +80,10 @@ def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str],
     ds, st, algo = opts["dataset"], opts["setting"], opts["algo"]
     mpc = opts.get("mpc_options") or {}
     flags = "" if not mpc.get("safety") else f" --mpc-safety {mpc['safety']}"
+    for key, flag in (("safety_weight", "--mpc-safety-weight"), ("margin", "--mpc-margin"),
+                      ("margin_weight", "--mpc-margin-weight")):
+        if key in mpc:
+            flags += f" {flag} {mpc[key]:g}"
     from crowdzoo.train.hicrowd import HiCrowdTrainOptions as defaults
 
     if algo == "sac" and opts.get("prior", defaults.prior) != defaults.prior:
@@ -95,9 +112,7 @@ def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str],
         "|---|---|",
         f"| algorithm | {_algorithm(opts)} |",
         f"| actor | {_actor(opts)} |",
-        "| MPC | " + ("the nearest-pedestrian safety term (`SamplingMPC(safety=\"nearest\")`, recorded in the "
-                     "checkpoint)" if mpc.get("safety") == "nearest" else "the default `SamplingMPC` (the paper's "
-                     "J_safe over all observed pedestrians)") + " |",
+        f"| MPC | {_mpc(mpc)} |",
         "| reward | r_goal (+10 on arrival, −10 on a collision, which ends the episode) + 1·r_dist "
         "(m of progress) + λ_f·r_follow (seconds spent following a goal-compatible flow), each summed over the 10 "
         f"control steps of a decision (`RewardConfig`); λ_f = {opts['lambda_follow']:g} |",

@@ -68,8 +68,9 @@ pedestrian costs 0.1 · exp(d_c − d) + 20 · max(0, 0.6 m − d), so the robot
 crowd, but a plan that comes within 0.1 m of contact costs more than 1 m of lost progress. Chosen by a sweep of
 `mpc-margin` on 200 evenly spaced ETH-UCY *train* episodes per setting (w_s ∈ {0, 0.02, 0.05, 0.1, 0.2, 0.3, 1},
 m ∈ {0.5, 0.55, 0.6, 0.65, 0.7, 0.8}, w_m ∈ {20, 100}, nearest or all pedestrians): success 0.965 online and
-0.935 offline, against 0.775 and 0.74 for the paper's cost (`mpc-carrot`). Margins at d_c (0.5 m) collide
-(0.72–0.89); margins of 0.7 m and more time out again."""
+0.935 offline, against 0.775 and 0.74 for the paper's cost (`mpc-carrot`). A margin at d_c itself (0.5 m) lets
+plans graze pedestrians (offline 0.69–0.72); wider ones keep the robot back again (0.7 m: 0.88–0.91, 1 m: 0.79
+offline); w_m = 100 did as well as 20, and summing over all pedestrians as well as the nearest."""
 
 
 @register("mpc-margin")

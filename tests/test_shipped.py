@@ -1,0 +1,47 @@
+"""The checkpoints shipped in policies/: each has its model card, loads as its kind, and HiCrowd's act."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from crowdzoo.train import common
+
+POLICIES = Path(__file__).resolve().parent.parent / "policies"
+SHIPPED = sorted(POLICIES.glob("*/*.pt"))
+
+
+def test_every_method_ships_checkpoints():
+    assert {p.parent.name for p in SHIPPED} == {"hicrowd", "sarl", "crowdattn"}
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_shipped_checkpoint_has_a_card_and_loads(path):
+    card = path.with_suffix(".md")
+    assert card.is_file(), f"{path} has no model card"
+    assert "crowdzoo train" in card.read_text(), f"{card} does not give the command that made {path.name}"
+    state, meta = common.load_checkpoint(path, kind=path.parent.name)
+    assert state and all(np.all(np.isfinite(t.numpy())) for t in state.values())
+
+
+@pytest.mark.parametrize("path", sorted(POLICIES.glob("hicrowd/*.pt")), ids=lambda p: p.name)
+def test_shipped_hicrowd_acts_within_the_unicycle_limits(path):
+    """Each HiCrowd checkpoint rebuilds its actor and MPC (as recorded) and drives a synthetic test episode."""
+    from crowdzoo.config import DEFAULT
+    from crowdzoo.envs.vector import CrowdVectorEnv
+    from crowdzoo.policies.hicrowd import HiCrowdPolicy
+    from crowdzoo.scenarios import get_episodes
+
+    policy = HiCrowdPolicy(checkpoint=path)
+    for key, value in (policy.meta.get("mpc_options") or {}).items():  # the MPC it was trained over
+        assert getattr(policy.mpc, key) == value, key
+    venv = CrowdVectorEnv(2, episodes=get_episodes("synthetic", "test")[:2])
+    obs, _ = venv.reset(seed=0)
+    for _ in range(12):
+        a = policy.act(obs)
+        assert a.shape == (2, 2) and np.all(np.isfinite(a))
+        assert np.all(a[:, 0] <= DEFAULT.robot.v_max + 1e-9) and np.all(a[:, 0] >= DEFAULT.robot.v_min - 1e-9)
+        assert np.all(np.abs(a[:, 1]) <= DEFAULT.robot.omega_max + 1e-9)
+        obs, *_ = venv.step(a)
