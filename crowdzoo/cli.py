@@ -80,7 +80,13 @@ def _manifest_meta(dataset: str) -> dict:
     return {"manifest_version": MANIFEST_VERSION}
 
 
-def _policy_kwargs(args) -> dict:
+LEARNED = ("hicrowd", "sarl", "crowdattn")
+"""Policies with weights, the ones `--checkpoint` applies to."""
+
+
+def _policy_kwargs(args, *, several: bool = False) -> dict:
+    """Factory keyword arguments of `args.policy`. With `several` (`crowdzoo figure`) `--checkpoint` goes to the
+    learned policies only; otherwise a checkpoint for a policy without weights is an error."""
     import inspect
 
     from crowdzoo.policies.base import policy_factory
@@ -94,8 +100,12 @@ def _policy_kwargs(args) -> dict:
         if takes_config:  # planners that know the robot plan within its limits; the world enforces them for all
             kw["config"] = _config(args)
     if getattr(args, "checkpoint", None):
-        kw["checkpoint"] = args.checkpoint
-    if args.policy in ("hicrowd", "sarl", "crowdattn"):
+        if args.policy in LEARNED:
+            kw["checkpoint"] = args.checkpoint
+        elif not several:
+            raise ValueError(f"--checkpoint applies to the learned policies {list(LEARNED)}; {args.policy!r} has no "
+                             "weights")
+    if args.policy in LEARNED:
         kw.setdefault("dataset", args.dataset)
         kw.setdefault("setting", args.setting)
     return kw
@@ -136,7 +146,7 @@ def cmd_figure(args) -> int:
     runs = {}
     for name in args.policies.split(","):
         args.policy = name
-        runs[_DISPLAY.get(name, name)] = run_episode(make_policy(name, **_policy_kwargs(args)), episode,
+        runs[_DISPLAY.get(name, name)] = run_episode(make_policy(name, **_policy_kwargs(args, several=True)), episode,
                                                      human_policy=SETTINGS[args.setting], backend=args.backend,
                                                      config=_config(args))
     out = comparison_figure(runs, episode, args.out, snapshots=args.snapshots,

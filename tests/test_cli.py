@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import imageio.v3 as iio
 import pytest
@@ -43,6 +44,16 @@ def test_errors_are_clear(capsys):
     assert "valid policies" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["eval", "--policy", "orca", "--setting", "sideways"])
+    assert main(["eval", "--policy", "mpc", "--checkpoint", "x.pt", "--episodes", "1", "--quiet"]) == 2
+    assert "--checkpoint applies to the learned policies" in capsys.readouterr().err
+
+
+def test_figure_gives_the_checkpoint_to_the_learned_policy_only(tmp_path, capsys):
+    out = tmp_path / "fig.png"
+    ckpt = str(Path(__file__).resolve().parent.parent / "policies" / "hicrowd" / "synthetic_online_nearest.pt")
+    assert main(["figure", "--policies", "hicrowd,mpc", "--checkpoint", ckpt, "--episode", "0", "--snapshots", "2",
+                 "--out", str(out)]) == 0
+    assert iio.imread(out).shape[-1] in (3, 4)
 
 
 def test_console_script():
