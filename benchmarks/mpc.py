@@ -191,6 +191,24 @@ def main() -> None:
             t_lim, t_free = time_of(limited), time_of(solver)
             print(f"{K:>6} {B:>4} | {t_lim * 1e3:>14.3f} {t_free * 1e3:>12.3f} {t_lim / t_free:>5.2f}x")
 
+    # The margin cost (`mpc-margin`, `MARGIN_MPC`): the same candidates, another J_safe per pedestrian.
+    from crowdzoo.policies.mpc_policy import MARGIN_MPC
+
+    margin = SamplingMPC(**MARGIN_MPC)
+    margin.plan(*scenes(rng, 1, 3))
+    print(f"\nmargin cost ({', '.join(f'{k}={v}' for k, v in MARGIN_MPC.items())}), same solver; the paper "
+          "cost's time beside it")
+    print(head2.replace("limited ms/env", "margin ms/env"))
+    print("-" * len(head2))
+    for K in (20, 60):
+        single = [scenes(rng, 1, K) for _ in range(32)]
+        batch = scenes(rng, 64, K)
+        it = iter(range(10**9))
+        singles = lambda m: median_time(lambda: m.plan(*single[next(it) % 32]), n_single)  # noqa: E731
+        for B, time_of in ((1, singles), (64, lambda m: median_time(lambda: m.plan(*batch), n_batch) / 64)):
+            t_m, t_p = time_of(margin), time_of(solver)
+            print(f"{K:>6} {B:>4} | {t_m * 1e3:>14.3f} {t_p * 1e3:>12.3f} {t_m / t_p:>5.2f}x")
+
     print("\n82-arc columns for 64 envs are 64 × the single-env median (they have no batched form).")
     print(f"J columns: mean over {n_quality} scenes per crowd size; "
           "'ours<82': share of scenes where ours is strictly lower.")
