@@ -112,6 +112,22 @@ def median_time(fn, calls: int) -> float:
     return float(np.median(ts))
 
 
+def versus(variant: SamplingMPC, reference: SamplingMPC, label: str, make_scene, n_single: int, n_batch: int) -> None:
+    """Print the per-env solve time of `variant` beside `reference` on the same scenes (`make_scene(B, K)`), one
+    env and 64 batched, at 20 and 60 humans: medians over calls and their ratio."""
+    head = f"{'humans':>6} {'envs':>4} | {label + ' ms/env':>14} {'paper ms/env':>12} {'ratio':>6}"
+    print(head)
+    print("-" * len(head))
+    for K in (20, 60):
+        single = [make_scene(1, K) for _ in range(32)]
+        batch = make_scene(64, K)
+        it = iter(range(10**9))
+        singles = lambda m: median_time(lambda: m.plan(*single[next(it) % 32]), n_single)  # noqa: E731
+        for B, time_of in ((1, singles), (64, lambda m: median_time(lambda: m.plan(*batch), n_batch) / 64)):
+            t_v, t_r = time_of(variant), time_of(reference)
+            print(f"{K:>6} {B:>4} | {t_v * 1e3:>14.3f} {t_r * 1e3:>12.3f} {t_v / t_r:>5.2f}x")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="few calls, for a smoke run")
@@ -179,17 +195,7 @@ def main() -> None:
     limited.plan(*with_prev(scenes(rng, 1, 3)))
     print(f"\nacceleration-limited robot ({ACCEL_LIMITED_ROBOT.max_accel} m/s^2, "
           f"{ACCEL_LIMITED_ROBOT.max_yaw_accel} rad/s^2), same solver; the paper robot's time beside it")
-    head2 = f"{'humans':>6} {'envs':>4} | {'limited ms/env':>14} {'paper ms/env':>12} {'ratio':>6}"
-    print(head2)
-    print("-" * len(head2))
-    for K in (20, 60):
-        single = [with_prev(scenes(rng, 1, K)) for _ in range(32)]
-        batch = with_prev(scenes(rng, 64, K))
-        it = iter(range(10**9))
-        singles = lambda m: median_time(lambda: m.plan(*single[next(it) % 32]), n_single)  # noqa: E731
-        for B, time_of in ((1, singles), (64, lambda m: median_time(lambda: m.plan(*batch), n_batch) / 64)):
-            t_lim, t_free = time_of(limited), time_of(solver)
-            print(f"{K:>6} {B:>4} | {t_lim * 1e3:>14.3f} {t_free * 1e3:>12.3f} {t_lim / t_free:>5.2f}x")
+    versus(limited, solver, "limited", lambda B, K: with_prev(scenes(rng, B, K)), n_single, n_batch)
 
     # The margin cost (`mpc-margin`, `MARGIN_MPC`): the same candidates, another J_safe per pedestrian.
     from crowdzoo.policies.mpc_policy import MARGIN_MPC
@@ -198,16 +204,7 @@ def main() -> None:
     margin.plan(*scenes(rng, 1, 3))
     print(f"\nmargin cost ({', '.join(f'{k}={v}' for k, v in MARGIN_MPC.items())}), same solver; the paper "
           "cost's time beside it")
-    print(head2.replace("limited ms/env", "margin ms/env"))
-    print("-" * len(head2))
-    for K in (20, 60):
-        single = [scenes(rng, 1, K) for _ in range(32)]
-        batch = scenes(rng, 64, K)
-        it = iter(range(10**9))
-        singles = lambda m: median_time(lambda: m.plan(*single[next(it) % 32]), n_single)  # noqa: E731
-        for B, time_of in ((1, singles), (64, lambda m: median_time(lambda: m.plan(*batch), n_batch) / 64)):
-            t_m, t_p = time_of(margin), time_of(solver)
-            print(f"{K:>6} {B:>4} | {t_m * 1e3:>14.3f} {t_p * 1e3:>12.3f} {t_m / t_p:>5.2f}x")
+    versus(margin, solver, "margin", lambda B, K: scenes(rng, B, K), n_single, n_batch)
 
     print("\n82-arc columns for 64 envs are 64 × the single-env median (they have no batched form).")
     print(f"J columns: mean over {n_quality} scenes per crowd size; "

@@ -349,7 +349,9 @@ def _safe_from(path, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, start,
 
 
 @numba.njit(cache=True)
-def _sequence_cost(path, ctrl, fx, fy, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, w_smooth, prev, has_prev, bound, cum):
+def _sequence_cost(
+    path, ctrl, fx, fy, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, w_smooth, prev, has_prev, bound, cum,
+):
     """J (+ w_smooth S) = (J_follow + w_smooth S) + J_safe; +inf as soon as a partial sum reaches `bound`."""
     head = _follow_smooth(path, ctrl, fx, fy, w_smooth, prev, has_prev)
     safe, done = _safe_from(path, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, 0, 0.0, head, bound, cum)
@@ -359,7 +361,9 @@ def _sequence_cost(path, ctrl, fx, fy, qx, qy, n, beta_pow, d_c, nearest, margin
 
 
 @numba.njit(cache=True)
-def _evaluate_kernel(controls, follow, hp, hv, mask, prev, has_prev, dt, beta_pow, d_c, nearest, margin, w_margin, w_smooth, out):
+def _evaluate_kernel(
+    controls, follow, hp, hv, mask, prev, has_prev, dt, beta_pow, d_c, nearest, margin, w_margin, w_smooth, out,
+):
     """Full cost of given sequences controls (B, C, H, 2) -> out (B, C)."""
     B, C, H = controls.shape[0], controls.shape[1], controls.shape[2]
     K = hp.shape[1]
@@ -372,8 +376,8 @@ def _evaluate_kernel(controls, follow, hp, hv, mask, prev, has_prev, dt, beta_po
         for c in range(C):
             _rollout_one(controls[b, c], 0.0, 0.0, 0.0, dt, True, path)
             out[b, c] = _sequence_cost(
-                path, controls[b, c], follow[b, 0], follow[b, 1], qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, w_smooth,
-                prev[b], has_prev, math.inf, cum,
+                path, controls[b, c], follow[b, 0], follow[b, 1], qx, qy, n, beta_pow, d_c, nearest, margin, w_margin,
+                w_smooth, prev[b], has_prev, math.inf, cum,
             )
 
 
@@ -407,7 +411,8 @@ def _ramp(target, start, v0, w0, dv, dw, v_min, v_max, w_max, out, path, dt):
 @numba.njit(cache=True)
 def _solve_one(
     fx, fy, hp, hv, mask, prev, has_prev, base_ctrl, base_path, base_shared, noise, scales,
-    dt, beta_pow, d_c, nearest, margin, w_margin, w_smooth, v_min, v_max, w_max, limited, dv, dw, best_ctrl, best_path,
+    dt, beta_pow, d_c, nearest, margin, w_margin, w_smooth, v_min, v_max, w_max, limited, dv, dw,
+    best_ctrl, best_path,
 ):
     C, H = base_ctrl.shape[0], base_ctrl.shape[1]
     K = hp.shape[0]
@@ -430,8 +435,8 @@ def _solve_one(
             cand[t, 0] = v0
             cand[t, 1] = w0
         _rollout_one(cand, 0.0, 0.0, 0.0, dt, True, cand_path)
-        best = _sequence_cost(cand_path, cand, fx, fy, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, w_smooth, prev, has_prev,
-                              math.inf, cum)
+        best = _sequence_cost(cand_path, cand, fx, fy, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, w_smooth,
+                              prev, has_prev, math.inf, cum)
         best_ctrl[:] = cand
         best_path[:] = cand_path
         found = True
@@ -452,7 +457,8 @@ def _solve_one(
         head = _follow_smooth(c_path, c_ctrl, fx, fy, w_smooth, prev, has_prev)
         start = valid
         safe = cum[start - 1] if start > 0 else 0.0
-        safe, done = _safe_from(c_path, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, start, safe, head, best, cum)
+        safe, done = _safe_from(c_path, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, start, safe, head, best,
+                                cum)
         valid = done
         if done == H and (head + safe < best or not found):  # (`not found`: keep the first even if it overflowed)
             best = head + safe
@@ -474,8 +480,8 @@ def _solve_one(
                 _ramp(cand, 0, v0, w0, dv, dw, v_min, v_max, w_max, cand, cand_path, dt)
             else:
                 _rollout_one(cand, 0.0, 0.0, 0.0, dt, True, cand_path)
-            cost = _sequence_cost(cand_path, cand, fx, fy, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, w_smooth, prev, has_prev,
-                                  best, cum)
+            cost = _sequence_cost(cand_path, cand, fx, fy, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin,
+                                  w_smooth, prev, has_prev, best, cum)
             if cost < best:
                 best = cost
                 best_ctrl[:] = cand
@@ -486,12 +492,14 @@ def _solve_one(
 @numba.njit(cache=True)
 def _solve_kernel(
     follow, hp, hv, mask, prev, has_prev, base_ctrl, base_path, base_shared, noise, scales,
-    dt, beta_pow, d_c, nearest, margin, w_margin, w_smooth, v_min, v_max, w_max, limited, dv, dw, out_ctrl, out_path, out_cost,
+    dt, beta_pow, d_c, nearest, margin, w_margin, w_smooth, v_min, v_max, w_max, limited, dv, dw,
+    out_ctrl, out_path, out_cost,
 ):
     for b in range(follow.shape[0]):
         out_cost[b] = _solve_one(
             follow[b, 0], follow[b, 1], hp[b], hv[b], mask[b], prev[b], has_prev, base_ctrl, base_path,
-            base_shared, noise, scales, dt, beta_pow, d_c, nearest, margin, w_margin, w_smooth, v_min, v_max, w_max, limited, dv, dw,
+            base_shared, noise, scales, dt, beta_pow, d_c, nearest, margin, w_margin, w_smooth, v_min, v_max, w_max,
+            limited, dv, dw,
             out_ctrl[b], out_path[b],
         )
 
@@ -571,8 +579,11 @@ class SamplingMPC:
             raise ValueError("refine_iters and refine_samples must be ≥ 0 and refine_knots ≥ 1")
         if safety not in SAFETY_TERMS:
             raise ValueError(f"unknown safety {safety!r}; valid values are {list(SAFETY_TERMS)}")
-        if not (smooth_weight >= 0.0 and math.isfinite(smooth_weight)):
-            raise ValueError(f"smooth_weight must be finite and ≥ 0, got {smooth_weight}")
+        weights = (("smooth_weight", smooth_weight), ("safety_weight", safety_weight), ("margin", margin),
+                   ("margin_weight", margin_weight))
+        for name, val in weights:
+            if not (val >= 0.0 and math.isfinite(val)):
+                raise ValueError(f"{name} must be finite and ≥ 0, got {val}")
         self.mpc = mpc
         self.robot = robot
         self.dt = _check_dt(dt)
@@ -580,14 +591,11 @@ class SamplingMPC:
         self.smooth_weight = float(smooth_weight)
         self.safety = safety
         self._nearest = safety == "nearest"
-        for name, val in (("safety_weight", safety_weight), ("margin", margin), ("margin_weight", margin_weight)):
-            if not (val >= 0.0 and math.isfinite(val)):
-                raise ValueError(f"{name} must be finite and ≥ 0, got {val}")
         self.safety_weight = float(safety_weight)
         self.margin = float(margin)
         self.margin_weight = float(margin_weight)
         # w · exp(d_c − d) = exp(d_c + ln w − d): the weight folds into the exponent (exactly d_c when w = 1)
-        self._d_c = float(mpc.collision_distance) + math.log(self.safety_weight) if safety_weight > 0 else -math.inf
+        self._d_c = float(mpc.collision_distance) + math.log(safety_weight) if safety_weight > 0 else -math.inf
 
         arcs = np.repeat(hicrowd_arc_grid(robot)[:, None, :], H, axis=1)
         sets = [arcs]
@@ -685,7 +693,8 @@ class SamplingMPC:
         _solve_kernel(
             follow, hp, hv, mask, prev, has_prev, self.candidates, self._candidate_paths, self._shared,
             self._noise, self._scales,
-            self.dt, self._beta_pow, self._d_c, self._nearest, self.margin, self.margin_weight, self.smooth_weight,
+            self.dt, self._beta_pow, self._d_c, self._nearest, self.margin, self.margin_weight,
+            self.smooth_weight,
             float(r.v_min), float(r.v_max), float(r.omega_max), r.accel_limited, self._dv, self._dw, ctrl, path, cost,
         )
         return ctrl, path, cost
