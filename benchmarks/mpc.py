@@ -206,6 +206,15 @@ def main() -> None:
           "cost's time beside it")
     versus(margin, solver, "margin", lambda B, K: scenes(rng, B, K), n_single, n_batch)
 
+    # ... and with the 2 s lookahead (`mpc-lookahead`, `LOOKAHEAD_MPC`): one closed-form term more per plan.
+    from crowdzoo.policies.mpc_policy import LOOKAHEAD_MPC
+
+    look = SamplingMPC(**LOOKAHEAD_MPC)
+    look.plan(*scenes(rng, 1, 3))
+    print(f"\nmargin cost with lookahead ({', '.join(f'{k}={v}' for k, v in LOOKAHEAD_MPC.items())}), same solver; "
+          "the paper cost's time beside it")
+    versus(look, solver, "lookahead", lambda B, K: scenes(rng, B, K), n_single, n_batch)
+
     print("\n82-arc columns for 64 envs are 64 × the single-env median (they have no batched form).")
     print(f"J columns: mean over {n_quality} scenes per crowd size; "
           "'ours<82': share of scenes where ours is strictly lower.")

@@ -202,6 +202,8 @@ def cmd_train(args) -> int:
     only_hicrowd = [f for f, v in (("--algo", args.algo), ("--lambda-f", args.lambda_f),
                                    ("--mpc-safety", args.mpc_safety), ("--mpc-safety-weight", args.mpc_safety_weight),
                                    ("--mpc-margin", args.mpc_margin), ("--mpc-margin-weight", args.mpc_margin_weight),
+                                   ("--mpc-lookahead", args.mpc_lookahead),
+                                   ("--mpc-lookahead-weight", args.mpc_lookahead_weight),
                                    ("--prior", args.prior),
                                    ("--prior-anchor", args.prior_anchor)) if v is not None]
     if args.method != "hicrowd" and only_hicrowd:
@@ -281,6 +283,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="hicrowd: distance (m) inside which its MPC adds the margin penalty K*(M - d) (default off)")
     t.add_argument("--mpc-margin-weight", type=float, default=None, metavar="K",
                    help="hicrowd: weight of the margin penalty, per m inside the margin (default 0, off)")
+    t.add_argument("--mpc-lookahead", type=float, default=None, metavar="S",
+                   help="hicrowd: seconds past the horizon over which its MPC also prices each pedestrian's closest "
+                        "approach (default 0, off)")
+    t.add_argument("--mpc-lookahead-weight", type=float, default=None, metavar="W",
+                   help="hicrowd: weight of that lookahead term, relative to one horizon step (default 1)")
     t.add_argument("--prior", default=None, choices=["goal", "carrot", "none"],
                    help="hicrowd SAC: the actor learns a residual on aiming at the goal (default), on aiming 1 m "
                         "ahead towards it (carrot), or from scratch (none)")

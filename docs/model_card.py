@@ -64,10 +64,17 @@ def _prior(opts: dict) -> str:
 def _mpc(mpc: dict) -> str:
     if "margin" in mpc:
         who = "the nearest pedestrian" if mpc.get("safety") == "nearest" else "each observed pedestrian"
-        return (f"the margin cost (`SamplingMPC({', '.join(f'{k}={v!r}' for k, v in mpc.items())})`, "
-                f"`MARGIN_MPC`, recorded in the checkpoint): per step {who} costs "
+        preset = "`LOOKAHEAD_MPC`" if mpc.get("lookahead") else "`MARGIN_MPC`"
+        text = (f"the margin cost (`SamplingMPC({', '.join(f'{k}={v!r}' for k, v in mpc.items())})`, "
+                f"{preset}, recorded in the checkpoint): per step {who} costs "
                 f"{mpc.get('safety_weight', 1.0):g}·exp(d_c − d) + {mpc.get('margin_weight', 0.0):g}·max(0, "
                 f"{mpc['margin']:g} m − d) in place of the paper's exp(d_c − d)")
+        if mpc.get("lookahead"):
+            whose = "the worst pedestrian's" if mpc.get("safety") == "nearest" else "each pedestrian's"
+            text += (f", and each plan is also charged, as one more horizon step (weight "
+                     f"{mpc.get('lookahead_weight', 1.0):g}), for that term at {whose} closest approach over the "
+                     f"{mpc['lookahead']:g} s after the horizon, the robot going on straight at its last speed")
+        return text
     if mpc.get("safety") == "nearest":
         return "the nearest-pedestrian safety term (`SamplingMPC(safety=\"nearest\")`, recorded in the checkpoint)"
     return "the default `SamplingMPC` (the paper's J_safe over all observed pedestrians)"
@@ -81,7 +88,8 @@ def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str],
     mpc = opts.get("mpc_options") or {}
     flags = "" if not mpc.get("safety") else f" --mpc-safety {mpc['safety']}"
     for key, flag in (("safety_weight", "--mpc-safety-weight"), ("margin", "--mpc-margin"),
-                      ("margin_weight", "--mpc-margin-weight")):
+                      ("margin_weight", "--mpc-margin-weight"), ("lookahead", "--mpc-lookahead"),
+                      ("lookahead_weight", "--mpc-lookahead-weight")):
         if key in mpc:
             flags += f" {flag} {mpc[key]:g}"
     from crowdzoo.train.hicrowd import HiCrowdTrainOptions as defaults

@@ -42,7 +42,7 @@ def test_aggregate_edge_cases():
 
 
 def test_policies_registered():
-    assert {"straight", "orca", "mpc", "mpc-nearest", "mpc-carrot", "mpc-margin"} <= set(policy_names())
+    assert {"straight", "orca", "mpc", "mpc-nearest", "mpc-carrot", "mpc-margin", "mpc-lookahead"} <= set(policy_names())
     with pytest.raises(ValueError, match="valid policies"):
         make_policy("teleport")
 
@@ -92,6 +92,22 @@ def test_mpc_carrot_aims_past_a_near_goal_and_at_a_middle_one():
         obs[:, 4:6] = g / np.linalg.norm(g, axis=1, keepdims=True) * dist
         a, b = carrot.act(obs), nearest.act(obs)
         assert np.array_equal(a, b) == same, dist
+
+
+def test_mpc_lookahead_is_caught_from_behind_less_often_on_eth(eth_ucy_dir):
+    """`mpc-lookahead` is `mpc-margin` with m = 0.65 and the 2 s lookahead (`LOOKAHEAD_MPC`). On the 100 offline ETH
+    test episodes, where replayed pedestrians walk faster than the robot and never give way, it collides less
+    often than `mpc-margin` and succeeds more often."""
+    from crowdzoo.policies.mpc_policy import LOOKAHEAD_MPC
+
+    policy = make_policy("mpc-lookahead")
+    assert (policy.mpc.margin, policy.mpc.lookahead, policy.mpc.lookahead_weight) == (0.65, 2.0, 1.0)
+    assert {k: getattr(policy.mpc, k) for k in LOOKAHEAD_MPC} == LOOKAHEAD_MPC
+    eps = [e for e in get_episodes("eth_ucy", "test", data_dir=str(eth_ucy_dir)) if e.scene == "eth"]
+    assert len(eps) == 100
+    look = evaluate(policy, eps, human_policy="replay", num_envs=16).metrics
+    margin = evaluate(make_policy("mpc-margin"), eps, human_policy="replay", num_envs=16).metrics
+    assert look["CR"] < margin["CR"] and look["SR"] > margin["SR"], (look, margin)
 
 
 def test_mpc_margin_is_mpc_carrot_with_the_margin_cost_and_crosses_faster():

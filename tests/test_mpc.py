@@ -464,6 +464,68 @@ def test_margin_cost_passes_a_bystander_the_paper_cost_keeps_away_from():
     path = SamplingMPC(**MARGIN_MPC).plan(f, hp, hv, mask)[1][0]
     assert np.min(np.linalg.norm(path[1:, :2] - hp[0, 0], axis=1)) > MPC.collision_distance
 
+def ref_lookahead(seq, hp, hv, mask, T, term, dt=DT, n=20001):
+    """Brute force: each pedestrian's term at its closest approach over s ∈ [0, T] after the horizon (dense grid),
+    the robot going on straight from p_H at its last speed."""
+    path = unicycle_rollout(seq[None], dt)[0]
+    s = np.linspace(0.0, T, n)[:, None]
+    robot = path[-1, :2] + seq[-1, 0] * np.array([math.cos(path[-1, 2]), math.sin(path[-1, 2])]) * s
+    keep = np.asarray(mask, bool)
+    d = [np.min(np.linalg.norm(q + v * (len(seq) * dt + s) - robot, axis=1)) for q, v in zip(hp[keep], hv[keep])]
+    return np.array([term(x) for x in d])
+
+
+def test_lookahead_term_is_the_documented_closest_approach_and_off_by_default():
+    """J gains w_T·β^H·Σ_i g(closest approach over the T s after the horizon); T = 0 is the cost without it, bit
+    for bit, plans included."""
+    rng = np.random.default_rng(8)
+    follow, hp, hv, mask = random_scene(rng, 3, 6)
+    base = dict(safety_weight=0.1, margin=0.65, margin_weight=20.0)
+    off = SamplingMPC(**base, lookahead=0.0)
+    for a, b in zip(SamplingMPC(**base).plan(follow, hp, hv, mask), off.plan(follow, hp, hv, mask)):
+        assert np.array_equal(a, b)
+    seqs = np.stack([rng.uniform(0, 1, (3, 4, H)), rng.uniform(-3.14, 3.14, (3, 4, H))], axis=-1)
+    d_c = MPC.collision_distance
+
+    def g(d):
+        return 0.1 * math.exp(d_c - d) + 20.0 * max(0.0, 0.65 - d)
+
+    for T, w_T, nearest in ((2.0, 1.0, False), (1.0, 3.0, True)):
+        opts = {**base, "safety": "nearest" if nearest else "all"}
+        plain = SamplingMPC(**opts).evaluate(seqs, follow, hp, hv, mask)
+        got = SamplingMPC(**opts, lookahead=T, lookahead_weight=w_T).evaluate(seqs, follow, hp, hv, mask)
+        for b in range(3):
+            for c in range(4):
+                terms = ref_lookahead(seqs[b, c], hp[b], hv[b], mask[b], T, g)
+                extra = w_T * MPC.beta**H * (terms.max() if nearest else terms.sum())
+                assert got[b, c] - plain[b, c] == pytest.approx(extra, rel=1e-6, abs=1e-9)
+        ctrl, _, cost = SamplingMPC(**opts, lookahead=T, lookahead_weight=w_T).plan(follow, hp, hv, mask)
+        again = SamplingMPC(**opts, lookahead=T, lookahead_weight=w_T).evaluate(ctrl[:, None], follow, hp, hv, mask)
+        assert np.array_equal(cost, again[:, 0])  # the reported cost is the plan's, lookahead included
+    for bad in ({"lookahead": -1.0}, {"lookahead_weight": math.inf}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            SamplingMPC(**bad)
+
+
+def test_lookahead_steps_aside_from_a_faster_pedestrian_behind():
+    """A pedestrian 1.1 m behind the robot walks its way at 1.4 m/s. Without the lookahead the best plan runs
+    straight ahead (still 0.75 m apart after the 1 s horizon) and is caught 0.8 s later; with `LOOKAHEAD_MPC` it
+    veers out of the pedestrian's path."""
+    from crowdzoo.policies.mpc_policy import LOOKAHEAD_MPC
+
+    f, prev = np.array([[1.0, 0.0]]), np.array([[1.0, 0.0]])
+    hp, hv, mask = np.array([[[-1.1, 0.0]]]), np.array([[[1.4, 0.0]]]), np.ones((1, 1), bool)
+    no_look = {k: v for k, v in LOOKAHEAD_MPC.items() if k != "lookahead"}
+    runs = [SamplingMPC(**o).plan(f, hp, hv, mask, prev) for o in (no_look, LOOKAHEAD_MPC)]
+
+    def closest_after(ctrl):
+        return ref_lookahead(ctrl, hp[0], hv[0], mask[0], LOOKAHEAD_MPC["lookahead"], lambda d: d)[0]
+
+    (c0, p0, _), (c1, p1, _) = runs
+    assert abs(p0[0, -1, 1]) < 0.05 and closest_after(c0[0]) < 0.1  # straight on, then caught
+    assert abs(p1[0, -1, 1]) > 0.2 and closest_after(c1[0]) > LOOKAHEAD_MPC["margin"]
+
+
 # --------------------------------------------------------------------------------------------- acceleration limits
 LIMITED = RobotConfig(max_accel=0.5, max_yaw_accel=3.0)
 

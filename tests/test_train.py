@@ -215,13 +215,16 @@ def test_cli_train_runs(tmp_path, capsys):
 
     rc = main(["train", "hicrowd", "--algo", "sac", "--transitions", "24", "--num-envs", "2", "--eval-episodes",
                "1", "--out", str(tmp_path / "cli"), "--quiet", "--setting", "offline", "--mpc-safety", "nearest",
-               "--prior", "carrot", "--mpc-safety-weight", "0.1", "--mpc-margin", "0.6", "--mpc-margin-weight", "20"])
+               "--prior", "carrot", "--mpc-safety-weight", "0.1", "--mpc-margin", "0.6", "--mpc-margin-weight", "20",
+               "--mpc-lookahead", "2", "--mpc-lookahead-weight", "1.5"])
     assert rc == 0
     assert (tmp_path / "cli" / "policy.pt").is_file()
     assert "policies/hicrowd/synthetic_offline.pt" in capsys.readouterr().out
     pol = HiCrowdPolicy(checkpoint=tmp_path / "cli" / "policy.pt")  # the checkpoint carries its MPC and prior
-    assert pol.meta["mpc_options"] == {"safety": "nearest", "safety_weight": 0.1, "margin": 0.6, "margin_weight": 20.0}
+    assert pol.meta["mpc_options"] == {"safety": "nearest", "safety_weight": 0.1, "margin": 0.6, "margin_weight": 20.0,
+                                       "lookahead": 2.0, "lookahead_weight": 1.5}
     assert (pol.mpc.safety, pol.mpc.safety_weight, pol.mpc.margin, pol.mpc.margin_weight) == ("nearest", 0.1, 0.6, 20.0)
+    assert (pol.mpc.lookahead, pol.mpc.lookahead_weight) == (2.0, 1.5)
     assert pol.meta["actor_spec"]["prior"] == "carrot"
     capsys.readouterr()
     assert main(["train", "hicrowd", "--algo", "ppo", "--prior", "carrot", "--out", str(tmp_path / "p")]) == 2
@@ -234,6 +237,8 @@ def test_cli_train_runs(tmp_path, capsys):
     assert "--mpc-margin" in capsys.readouterr().err
     assert main(["train", "hicrowd", "--mpc-margin", "-1", "--transitions", "8", "--out", str(tmp_path / "m")]) != 0
     assert "margin must be finite and ≥ 0" in capsys.readouterr().err
+    assert main(["train", "sarl", "--mpc-lookahead", "2", "--out", str(tmp_path / "x")]) == 2
+    assert "--mpc-lookahead" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------------------------------------ checkpoints

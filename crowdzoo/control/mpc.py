@@ -32,6 +32,20 @@ a weak repulsion plus a steep hinge inside m (> d_c, so it bites before contact)
 is the paper's term, bit for bit (w_s folds into the exponent as d_c + ln w_s). `crowdzoo.policies.mpc_policy`
 holds the tuned values (`MARGIN_MPC`) and why.
 
+The lookahead term (crowdzoo's, off by default). H = 10 steps of 0.1 s see 1 s ahead, and a pedestrian faster
+than the robot that comes up from behind is still more than m away after 1 s if the robot runs ahead of it, so
+the cheapest plan is to flee, and the robot is caught a second later. ``lookahead`` T (s) with
+``lookahead_weight`` w_T adds, once per plan::
+
+    w_T · β^H · Σ_i g(min_{s ∈ [0, T]} ‖(q^i_{H−1} + v^i s) − (p_H + v_H (cos θ_H, sin θ_H) s)‖)
+
+(max over i with ``safety="nearest"``), where g is the per-pedestrian term above: each pedestrian's closest
+approach over the T seconds after the horizon, the robot going on straight at its last speed v_H and the
+pedestrian at constant velocity (closed form: the clamped minimum of a quadratic in s). It counts as one more
+discounted step. A plan that steps out of the pedestrian's way ends with a closest approach far from it; a
+plan that runs ahead ends with the pedestrian closing in. T = 0 leaves the cost as it was, bit for bit.
+`LOOKAHEAD_MPC` holds the tuned values.
+
 Solver
 ------
 Sampling, deterministic, numba-compiled, each environment solved on its own (a batch equals single calls
@@ -279,8 +293,9 @@ def _perturbations(horizon: int, count: int, knots: int, seed: int) -> np.ndarra
 
 
 @numba.njit(cache=True)
-def _predict(hp, hv, mask, dt, horizon, qx, qy):
-    """Compact the observed pedestrians and predict them with constant velocity: qx, qy (H, K). Returns count."""
+def _predict(hp, hv, mask, dt, horizon, qx, qy, vx, vy):
+    """Compact the observed pedestrians and predict them with constant velocity: qx, qy (H, K), their
+    velocities vx, vy (K,). Returns count."""
     n = 0
     for k in range(hp.shape[0]):
         if mask[k]:
@@ -288,8 +303,46 @@ def _predict(hp, hv, mask, dt, horizon, qx, qy):
                 s = (t + 1) * dt
                 qx[t, n] = hp[k, 0] + hv[k, 0] * s
                 qy[t, n] = hp[k, 1] + hv[k, 1] * s
+            vx[n] = hv[k, 0]
+            vy[n] = hv[k, 1]
             n += 1
     return n
+
+
+@numba.njit(cache=True)
+def _lookahead(path, ctrl, qx, qy, vx, vy, n, d_c, nearest, margin, w_margin, lookahead, w_look):
+    """The lookahead term: each pedestrian's J_safe term at its closest approach over the `lookahead` seconds
+    after the horizon, the robot going on straight at its last speed and the pedestrians at constant velocity;
+    times w_look (which includes β^H). 0 when lookahead is 0."""
+    if lookahead <= 0.0 or n == 0:
+        return 0.0
+    H = ctrl.shape[0]
+    px = path[H, 0]
+    py = path[H, 1]
+    th = path[H, 2]
+    rvx = ctrl[H - 1, 0] * math.cos(th)
+    rvy = ctrl[H - 1, 0] * math.sin(th)
+    s = 0.0
+    for i in range(n):
+        rx = qx[H - 1, i] - px
+        ry = qy[H - 1, i] - py
+        ux = vx[i] - rvx
+        uy = vy[i] - rvy
+        uu = ux * ux + uy * uy
+        t = 0.0
+        if uu > 0.0:
+            t = min(max(-(rx * ux + ry * uy) / uu, 0.0), lookahead)
+        dx = rx + ux * t
+        dy = ry + uy * t
+        d = math.sqrt(dx * dx + dy * dy)
+        e = math.exp(d_c - d)
+        if d < margin:
+            e += w_margin * (margin - d)
+        if nearest:
+            s = max(s, e)
+        else:
+            s += e
+    return w_look * s
 
 
 @numba.njit(cache=True)
@@ -350,19 +403,25 @@ def _safe_from(path, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, start,
 
 @numba.njit(cache=True)
 def _sequence_cost(
-    path, ctrl, fx, fy, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, w_smooth, prev, has_prev, bound, cum,
+    path, ctrl, fx, fy, qx, qy, vx, vy, n, beta_pow, d_c, nearest, margin, w_margin, lookahead, w_look, w_smooth,
+    prev, has_prev, bound, cum,
 ):
-    """J (+ w_smooth S) = (J_follow + w_smooth S) + J_safe; +inf as soon as a partial sum reaches `bound`."""
+    """J (+ w_smooth S) = (J_follow + w_smooth S) + J_safe (+ the lookahead term); +inf as soon as a partial sum
+    reaches `bound`."""
     head = _follow_smooth(path, ctrl, fx, fy, w_smooth, prev, has_prev)
     safe, done = _safe_from(path, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, 0, 0.0, head, bound, cum)
     if done < beta_pow.shape[0] or head + safe >= bound:
+        return math.inf
+    safe += _lookahead(path, ctrl, qx, qy, vx, vy, n, d_c, nearest, margin, w_margin, lookahead, w_look)
+    if head + safe >= bound:
         return math.inf
     return head + safe
 
 
 @numba.njit(cache=True)
 def _evaluate_kernel(
-    controls, follow, hp, hv, mask, prev, has_prev, dt, beta_pow, d_c, nearest, margin, w_margin, w_smooth, out,
+    controls, follow, hp, hv, mask, prev, has_prev, dt, beta_pow, d_c, nearest, margin, w_margin, lookahead, w_look,
+    w_smooth, out,
 ):
     """Full cost of given sequences controls (B, C, H, 2) -> out (B, C)."""
     B, C, H = controls.shape[0], controls.shape[1], controls.shape[2]
@@ -370,14 +429,16 @@ def _evaluate_kernel(
     path = np.empty((H + 1, 3))
     qx = np.empty((H, K))
     qy = np.empty((H, K))
+    vx = np.empty(K)
+    vy = np.empty(K)
     cum = np.empty(H)
     for b in range(B):
-        n = _predict(hp[b], hv[b], mask[b], dt, H, qx, qy)
+        n = _predict(hp[b], hv[b], mask[b], dt, H, qx, qy, vx, vy)
         for c in range(C):
             _rollout_one(controls[b, c], 0.0, 0.0, 0.0, dt, True, path)
             out[b, c] = _sequence_cost(
-                path, controls[b, c], follow[b, 0], follow[b, 1], qx, qy, n, beta_pow, d_c, nearest, margin, w_margin,
-                w_smooth, prev[b], has_prev, math.inf, cum,
+                path, controls[b, c], follow[b, 0], follow[b, 1], qx, qy, vx, vy, n, beta_pow, d_c, nearest, margin,
+                w_margin, lookahead, w_look, w_smooth, prev[b], has_prev, math.inf, cum,
             )
 
 
@@ -411,14 +472,16 @@ def _ramp(target, start, v0, w0, dv, dw, v_min, v_max, w_max, out, path, dt):
 @numba.njit(cache=True)
 def _solve_one(
     fx, fy, hp, hv, mask, prev, has_prev, base_ctrl, base_path, base_shared, noise, scales,
-    dt, beta_pow, d_c, nearest, margin, w_margin, w_smooth, v_min, v_max, w_max, limited, dv, dw,
+    dt, beta_pow, d_c, nearest, margin, w_margin, lookahead, w_look, w_smooth, v_min, v_max, w_max, limited, dv, dw,
     best_ctrl, best_path,
 ):
     C, H = base_ctrl.shape[0], base_ctrl.shape[1]
     K = hp.shape[0]
     qx = np.empty((H, K))
     qy = np.empty((H, K))
-    n = _predict(hp, hv, mask, dt, H, qx, qy)
+    vx = np.empty(K)
+    vy = np.empty(K)
+    n = _predict(hp, hv, mask, dt, H, qx, qy, vx, vy)
     cand = np.empty((H, 2))
     cand_path = np.empty((H + 1, 3))
     center = np.empty((H, 2))
@@ -435,8 +498,8 @@ def _solve_one(
             cand[t, 0] = v0
             cand[t, 1] = w0
         _rollout_one(cand, 0.0, 0.0, 0.0, dt, True, cand_path)
-        best = _sequence_cost(cand_path, cand, fx, fy, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, w_smooth,
-                              prev, has_prev, math.inf, cum)
+        best = _sequence_cost(cand_path, cand, fx, fy, qx, qy, vx, vy, n, beta_pow, d_c, nearest, margin, w_margin,
+                              lookahead, w_look, w_smooth, prev, has_prev, math.inf, cum)
         best_ctrl[:] = cand
         best_path[:] = cand_path
         found = True
@@ -460,6 +523,8 @@ def _solve_one(
         safe, done = _safe_from(c_path, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, start, safe, head, best,
                                 cum)
         valid = done
+        if done == H:  # (the lookahead term is ≥ 0 and needs the whole plan, so it comes after the pruning)
+            safe += _lookahead(c_path, c_ctrl, qx, qy, vx, vy, n, d_c, nearest, margin, w_margin, lookahead, w_look)
         if done == H and (head + safe < best or not found):  # (`not found`: keep the first even if it overflowed)
             best = head + safe
             best_ctrl[:] = c_ctrl
@@ -480,8 +545,8 @@ def _solve_one(
                 _ramp(cand, 0, v0, w0, dv, dw, v_min, v_max, w_max, cand, cand_path, dt)
             else:
                 _rollout_one(cand, 0.0, 0.0, 0.0, dt, True, cand_path)
-            cost = _sequence_cost(cand_path, cand, fx, fy, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin,
-                                  w_smooth, prev, has_prev, best, cum)
+            cost = _sequence_cost(cand_path, cand, fx, fy, qx, qy, vx, vy, n, beta_pow, d_c, nearest, margin,
+                                  w_margin, lookahead, w_look, w_smooth, prev, has_prev, best, cum)
             if cost < best:
                 best = cost
                 best_ctrl[:] = cand
@@ -492,14 +557,14 @@ def _solve_one(
 @numba.njit(cache=True)
 def _solve_kernel(
     follow, hp, hv, mask, prev, has_prev, base_ctrl, base_path, base_shared, noise, scales,
-    dt, beta_pow, d_c, nearest, margin, w_margin, w_smooth, v_min, v_max, w_max, limited, dv, dw,
+    dt, beta_pow, d_c, nearest, margin, w_margin, lookahead, w_look, w_smooth, v_min, v_max, w_max, limited, dv, dw,
     out_ctrl, out_path, out_cost,
 ):
     for b in range(follow.shape[0]):
         out_cost[b] = _solve_one(
             follow[b, 0], follow[b, 1], hp[b], hv[b], mask[b], prev[b], has_prev, base_ctrl, base_path,
-            base_shared, noise, scales, dt, beta_pow, d_c, nearest, margin, w_margin, w_smooth, v_min, v_max, w_max,
-            limited, dv, dw,
+            base_shared, noise, scales, dt, beta_pow, d_c, nearest, margin, w_margin, lookahead, w_look, w_smooth,
+            v_min, v_max, w_max, limited, dv, dw,
             out_ctrl[b], out_path[b],
         )
 
@@ -537,6 +602,9 @@ class SamplingMPC:
         margin: m (m), the distance below which the margin penalty w_m·max(0, m − d) adds to each pedestrian's
             J_safe term (module docstring); 0 turns it off.
         margin_weight: w_m (cost per m inside the margin); 0 turns the penalty off.
+        lookahead: T (s), how far past the horizon the lookahead term looks for each pedestrian's closest
+            approach (module docstring); 0 turns it off.
+        lookahead_weight: w_T, the lookahead term's weight relative to one horizon step (β^H).
         seed: seed of the fixed perturbation set (drawn once, here).
     """
 
@@ -559,6 +627,8 @@ class SamplingMPC:
         safety_weight: float = 1.0,
         margin: float = 0.0,
         margin_weight: float = 0.0,
+        lookahead: float = 0.0,
+        lookahead_weight: float = 1.0,
         seed: int = 0,
     ) -> None:
         if not isinstance(mpc, MPCConfig):
@@ -580,7 +650,7 @@ class SamplingMPC:
         if safety not in SAFETY_TERMS:
             raise ValueError(f"unknown safety {safety!r}; valid values are {list(SAFETY_TERMS)}")
         weights = (("smooth_weight", smooth_weight), ("safety_weight", safety_weight), ("margin", margin),
-                   ("margin_weight", margin_weight))
+                   ("margin_weight", margin_weight), ("lookahead", lookahead), ("lookahead_weight", lookahead_weight))
         for name, val in weights:
             if not (val >= 0.0 and math.isfinite(val)):
                 raise ValueError(f"{name} must be finite and ≥ 0, got {val}")
@@ -594,6 +664,8 @@ class SamplingMPC:
         self.safety_weight = float(safety_weight)
         self.margin = float(margin)
         self.margin_weight = float(margin_weight)
+        self.lookahead = float(lookahead)
+        self.lookahead_weight = float(lookahead_weight)
         # w · exp(d_c − d) = exp(d_c + ln w − d): the weight folds into the exponent (exactly d_c when w = 1)
         self._d_c = float(mpc.collision_distance) + math.log(safety_weight) if safety_weight > 0 else -math.inf
 
@@ -614,6 +686,7 @@ class SamplingMPC:
         base = np.array([refine_scale[0] * (robot.v_max - robot.v_min), refine_scale[1] * robot.omega_max])
         self._scales = np.ascontiguousarray(base[None, :] * refine_decay ** np.arange(iters)[:, None])
         self._beta_pow = float(mpc.beta) ** np.arange(H, dtype=np.float64)
+        self._w_look = self.lookahead_weight * float(mpc.beta) ** H  # the lookahead term counts as step H
         self._dv = math.inf if robot.max_accel is None else float(robot.max_accel) * self.dt
         self._dw = math.inf if robot.max_yaw_accel is None else float(robot.max_yaw_accel) * self.dt
 
@@ -693,8 +766,8 @@ class SamplingMPC:
         _solve_kernel(
             follow, hp, hv, mask, prev, has_prev, self.candidates, self._candidate_paths, self._shared,
             self._noise, self._scales,
-            self.dt, self._beta_pow, self._d_c, self._nearest, self.margin, self.margin_weight,
-            self.smooth_weight,
+            self.dt, self._beta_pow, self._d_c, self._nearest, self.margin, self.margin_weight, self.lookahead,
+            self._w_look, self.smooth_weight,
             float(r.v_min), float(r.v_max), float(r.omega_max), r.accel_limited, self._dv, self._dw, ctrl, path, cost,
         )
         return ctrl, path, cost
@@ -736,6 +809,7 @@ class SamplingMPC:
         out = np.empty(controls.shape[:2])
         _evaluate_kernel(
             controls, follow, hp, hv, mask, prev, has_prev, self.dt, self._beta_pow,
-            self._d_c, self._nearest, self.margin, self.margin_weight, self.smooth_weight, out,
+            self._d_c, self._nearest, self.margin, self.margin_weight, self.lookahead, self._w_look, self.smooth_weight,
+            out,
         )
         return out

@@ -40,6 +40,7 @@ BUILTIN = {
     "mpc-nearest": "crowdzoo.policies.mpc_policy",
     "mpc-carrot": "crowdzoo.policies.mpc_policy",
     "mpc-margin": "crowdzoo.policies.mpc_policy",
+    "mpc-lookahead": "crowdzoo.policies.mpc_policy",
     "hicrowd": "crowdzoo.policies.hicrowd",
     "sarl": "crowdzoo.policies.sarl",
     "crowdattn": "crowdzoo.policies.crowdattn",

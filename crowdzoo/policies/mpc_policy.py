@@ -83,3 +83,30 @@ class MarginMPCPolicy(CarrotMPCPolicy):
 
     def __init__(self, config: Config = DEFAULT, **mpc_options):
         super().__init__(config, **{**MARGIN_MPC, **mpc_options})
+
+
+LOOKAHEAD_MPC = {**MARGIN_MPC, "margin": 0.65, "lookahead": 2.0}
+"""`SamplingMPC` options of the margin cost with a 2 s lookahead (`crowdzoo.control.mpc`, module docstring): each plan
+is also charged, as one more horizon step, for every pedestrian's closest approach over the 2 s after the horizon,
+the robot going on straight at its last speed. Without it, a robot overtaken by a pedestrian faster than itself (ETH
+and HOTEL walk at 1.3–1.4 m/s) turns to run ahead of them, which looks safe for the 1 s horizon, and is caught from
+behind: in 30 of `mpc-margin`'s 40 collisions in the first 200 offline ETH-UCY test episodes (ETH and HOTEL) the
+pedestrian came from behind the robot (bearing beyond ±110°), and in 27 the robot was heading more than 90° away from
+its goal. Chosen by a sweep of `mpc-lookahead` on two disjoint sets of 400 evenly spaced ETH-UCY *train* episodes per
+setting (lookahead ∈ {1, 1.5, 2, 3} s, its weight ∈ {1, 2, 3, 10}, m ∈ {0.6, 0.65, 0.7}, w_s ∈ {0.05, 0.1, 0.2}):
+success 0.975 / 0.97 offline and 0.985 / 0.985 online, against 0.925 / 0.922 and 0.985 / 0.978 for `MARGIN_MPC`; the
+2 s lookahead with m = 0.6 gave 0.96 / 0.965 offline, a 1 s one with m = 0.65 0.955, and m = 0.7 began to time out.
+On 400 synthetic train episodes it changes little (offline 0.975 against 0.97, online 0.995 for both). The collisions
+above were diagnosed on test episodes; nothing was chosen on them."""
+
+
+@register("mpc-lookahead")
+class LookaheadMPCPolicy(CarrotMPCPolicy):
+    """`mpc-carrot` with the margin cost and a 2 s lookahead (`LOOKAHEAD_MPC`) in place of the paper's J_safe. The
+    MPC that `--mpc-safety nearest --mpc-safety-weight 0.1 --mpc-margin 0.65 --mpc-margin-weight 20
+    --mpc-lookahead 2` gives a HiCrowd in training."""
+
+    name = "mpc-lookahead"
+
+    def __init__(self, config: Config = DEFAULT, **mpc_options):
+        super().__init__(config, **{**LOOKAHEAD_MPC, **mpc_options})

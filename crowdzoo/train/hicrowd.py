@@ -3,6 +3,7 @@
     crowdzoo train hicrowd --algo sac|ppo --dataset synthetic|eth_ucy --setting offline|online
         [--lambda-f X] [--transitions N] [--seed S] [--num-envs B] [--out DIR] [--eval-episodes E]
         [--mpc-safety all|nearest] [--mpc-safety-weight W] [--mpc-margin M] [--mpc-margin-weight K]
+        [--mpc-lookahead S] [--mpc-lookahead-weight W]
         [--prior goal|carrot|none]
 
 A transition is one high-level decision (`crowdzoo.envs.hicrowd.HiCrowdDecisionEnv`: a follow point, then 10
@@ -536,7 +537,8 @@ def options_from_args(args) -> HiCrowdTrainOptions:
     if getattr(args, "mpc_safety", None) not in (None, "all"):
         o.mpc_options = {**o.mpc_options, "safety": args.mpc_safety}
     for flag, key in (("mpc_safety_weight", "safety_weight"), ("mpc_margin", "margin"),
-                      ("mpc_margin_weight", "margin_weight")):
+                      ("mpc_margin_weight", "margin_weight"), ("mpc_lookahead", "lookahead"),
+                      ("mpc_lookahead_weight", "lookahead_weight")):
         if getattr(args, flag, None) is not None:
             o.mpc_options = {**o.mpc_options, key: float(getattr(args, flag))}
     return o
