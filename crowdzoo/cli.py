@@ -275,6 +275,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--num-envs", type=int, default=None)
     t.add_argument("--out", default=None, help="run folder (checkpoint, curves, TensorBoard logs)")
     t.add_argument("--eval-episodes", type=int, default=None, help="held-out episodes per learning-curve point")
+    t.add_argument("--heldout", default=None, choices=["spread", "time"],
+                   help="the held-out slice: evenly spaced train episodes (default), or (ETH-UCY) the end of each "
+                        "recording's train range, with the training episodes that overlap it in time left out")
     t.add_argument("--mpc-safety", default=None, choices=["all", "nearest"],
                    help="hicrowd: J_safe of its MPC over all observed pedestrians (the paper, default) or the nearest")
     t.add_argument("--mpc-safety-weight", type=float, default=None, metavar="W",

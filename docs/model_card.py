@@ -100,6 +100,8 @@ def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str],
         flags += f" --prior-anchor {opts['prior_anchor']:g}"
     if opts.get("eval_episodes", defaults.eval_episodes) != defaults.eval_episodes:
         flags += f" --eval-episodes {opts['eval_episodes']}"
+    if opts.get("heldout", defaults.heldout) != defaults.heldout:
+        flags += f" --heldout {opts['heldout']}"
     env = "CROWDZOO_DATA=/path/to/eth_ucy " if ds == "eth_ucy" else ""
     cmd = (f"{env}crowdzoo train hicrowd --algo {algo} --dataset {ds} --setting {st} "
            f"--transitions {opts['transitions']} --seed {opts['seed']}{flags} \\\n    --out runs/hicrowd/{name}\n"

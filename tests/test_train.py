@@ -273,3 +273,39 @@ def test_heldout_split_never_overlaps():
     assert sorted(list(tr) + list(ho)) == eps and len(tr) == 7
     with pytest.raises(ValueError):
         common.split_heldout(eps, 10)
+    with pytest.raises(ValueError, match=r"valid modes are \['spread', 'time'\]"):
+        common.split_heldout(eps, 3, "last")
+    with pytest.raises(ValueError, match="needs recorded episodes"):  # synthetic crowds are independent draws
+        common.split_heldout(eps, 3, "time")
+
+
+def test_time_heldout_shares_no_time_step_with_training(eth_ucy_dir, tmp_path):
+    """`--heldout time` on ETH-UCY: every held-out window lies in the last 20 % of its recording's train range,
+    no training episode of that recording reaches into it, each recording gets its share, and the run records
+    the mode."""
+    from crowdzoo.scenarios import get_episodes
+
+    eps = get_episodes("eth_ucy", "train", data_dir=str(eth_ucy_dir))
+    tr, ho = common.split_heldout(eps, 100, "time")
+    again = common.split_heldout(eps, 100, "time")
+    assert np.array_equal(tr.indices, again[0].indices) and np.array_equal(ho.indices, again[1].indices)
+    ranges = eps.step_ranges()
+    assert len(ho) == 100 and not set(tr.indices) & set(ho.indices)
+    assert 0.6 * len(eps) < len(tr) < len(eps) - 100  # the episodes straddling each cut are dropped
+    for h in ho.indices:
+        rec, a, b = ranges[h]
+        for t in tr.indices:
+            r2, a2, b2 = ranges[t]
+            assert r2 != rec or b2 < a, (ranges[h], ranges[t])
+    scenes = ("eth", "hotel", "univ", "zara1", "zara2")
+    assert {sc: sum(eps[int(i)].scene == sc for i in ho.indices) for sc in scenes} == dict.fromkeys(scenes, 20)
+    with pytest.raises(ValueError, match="fewer than its share"):
+        common.split_heldout(eps, 300, "time")
+
+    from crowdzoo.cli import main
+
+    out = tmp_path / "eth"
+    assert main(["train", "hicrowd", "--algo", "sac", "--dataset", "eth_ucy", "--data-dir", str(eth_ucy_dir),
+                 "--transitions", "16", "--num-envs", "2", "--eval-episodes", "5", "--heldout", "time", "--quiet",
+                 "--out", str(out)]) == 0
+    assert json.loads((out / "train.json").read_text())["options"]["heldout"] == "time"

@@ -812,6 +812,15 @@ class EthUcyEpisodes(Sequence[Episode]):
         """The manifest descriptors (read-only by convention)."""
         return self._entries
 
+    def step_ranges(self) -> list[tuple[str, int, int]]:
+        """(recording, first step, last step) of each episode's window, on the recording's dt grid: which
+        episodes share pedestrians (`crowdzoo.train.common.split_heldout`, ``mode="time"``)."""
+        out = []
+        for e in self._entries:
+            steps = int(round(e["time_limit"] / self._recordings[e["recording"]].dt))
+            out.append((e["recording"], int(e["start_step"]), int(e["start_step"]) + steps))
+        return out
+
     @overload
     def __getitem__(self, i: int) -> Episode: ...
     @overload

@@ -3,8 +3,9 @@
 Nothing here knows a method. What it offers:
 
 - `seed_everything`, `torch_threads`: determinism by seed, one torch thread by default (2 shared cores);
-- `split_heldout`, `EpisodeView`: an evenly spaced held-out subset of the *train* split for learning curves
-  (never the test set);
+- `split_heldout`, `EpisodeView`: a held-out subset of the *train* split for learning curves (never the test
+  set): evenly spaced episodes, or (`mode="time"`, recorded data) episodes from the end of each recording's
+  train range that share no time step with any training episode;
 - `evaluate_heldout`: run each held-out episode once in a crowdzoo vector env and return success rate and
   return (any env with crowdzoo's `infos`: `goal`, `collision`, `timeout`; SAME_STEP autoreset);
 - `LearningCurve`: points (transitions, success rate, return) -> JSON + PNG
@@ -87,19 +88,66 @@ class EpisodeView(Sequence):
         return self._episodes[int(self.indices[i])]
 
 
-def split_heldout(episodes: Sequence, num_heldout: int) -> tuple[EpisodeView, EpisodeView]:
-    """(train, held_out): `num_heldout` evenly spaced episodes of `episodes` are held out for learning curves.
+HELDOUT_MODES = ("spread", "time")
+"""`split_heldout(mode=...)` and `crowdzoo train --heldout`: how the held-out slice is cut from the train split."""
 
-    Evenly spaced rather than the last ones, so that a set ordered by scene (ETH-UCY: eth, hotel, univ, zara1,
-    zara2) contributes every scene to the held-out slice. The two never overlap.
+HELDOUT_TIME_FRACTION = 0.2
+"""`mode="time"`: the held-out window is the last 20 % of the steps each recording's train episodes cover."""
+
+
+def _spread(n: int, k: int) -> np.ndarray:
+    return np.unique(np.floor((np.arange(k) + 0.5) * n / k).astype(np.int64))
+
+
+def split_heldout(episodes: Sequence, num_heldout: int, mode: str = "spread") -> tuple[EpisodeView, EpisodeView]:
+    """(train, held_out): `num_heldout` episodes of `episodes` are held out for learning curves.
+
+    ``mode="spread"`` (the default): evenly spaced episodes, so that a set ordered by scene (ETH-UCY: eth,
+    hotel, univ, zara1, zara2) contributes every scene to the held-out slice; all the others train. The two
+    never share an episode, but on recorded data they can share pedestrians: a held-out ETH-UCY episode's
+    window of a recording may overlap the windows of training episodes, so the curve reads optimistic.
+
+    ``mode="time"`` (recorded data: episodes with ``step_ranges()``, such as ETH-UCY's): per recording, the
+    last `HELDOUT_TIME_FRACTION` of the steps its episodes cover is the held-out window. The held-out slice is
+    `num_heldout` evenly spaced episodes lying wholly inside their recording's window, and training keeps only
+    the episodes that end before it, so the two share no time step and no pedestrian state; the episodes that
+    straddle the cut are used by neither. Synthetic episodes are independent crowds, so they need no such cut.
     """
+    if mode not in HELDOUT_MODES:
+        raise ValueError(f"unknown held-out mode {mode!r}; valid modes are {list(HELDOUT_MODES)}")
     n = len(episodes)
     k = int(num_heldout)
     if not 0 < k < n:
         raise ValueError(f"num_heldout must lie in (0, {n}) for a set of {n} episodes, got {num_heldout}")
-    held = np.unique(np.floor((np.arange(k) + 0.5) * n / k).astype(np.int64))
-    rest = np.setdiff1d(np.arange(n), held)
-    return EpisodeView(episodes, rest), EpisodeView(episodes, held)
+    if mode == "spread":
+        held = _spread(n, k)
+        rest = np.setdiff1d(np.arange(n), held)
+        return EpisodeView(episodes, rest), EpisodeView(episodes, held)
+    if not hasattr(episodes, "step_ranges"):
+        raise ValueError("held-out mode 'time' needs recorded episodes (ETH-UCY), whose windows of a recording can "
+                         "overlap; synthetic episodes are independent crowds, so use mode 'spread' for them")
+    ranges = episodes.step_ranges()  # [(recording, first step, last step)] per episode
+    recordings = list(dict.fromkeys(r for r, _, _ in ranges))  # in order of first appearance
+    cut = {}
+    for rec in recordings:
+        lo = min(a for r, a, _ in ranges if r == rec)
+        hi = max(b for r, _, b in ranges if r == rec)
+        cut[rec] = hi - HELDOUT_TIME_FRACTION * (hi - lo)
+    before = np.array([i for i, (r, _, b) in enumerate(ranges) if b < cut[r]], dtype=np.int64)
+    # Each recording gets its share of the k held-out episodes (largest remainder), as it has of the episodes.
+    counts = np.array([sum(r == rec for r, _, _ in ranges) for rec in recordings], dtype=np.float64)
+    exact = k * counts / n
+    quota = np.floor(exact).astype(np.int64)
+    quota[np.argsort(-(exact - quota), kind="stable")[: k - int(quota.sum())]] += 1
+    held = []
+    for rec, q in zip(recordings, quota):
+        inside = np.array([i for i, (r, a, _) in enumerate(ranges) if r == rec and a >= cut[r]], dtype=np.int64)
+        if q > inside.size:
+            raise ValueError(f"held-out mode 'time': recording {rec!r} has {inside.size} episodes inside its "
+                             f"held-out window, fewer than its share of {q}; ask for fewer held-out episodes")
+        if q:
+            held.append(inside[_spread(inside.size, int(q))])
+    return EpisodeView(episodes, before), EpisodeView(episodes, np.sort(np.concatenate(held)))
 
 
 def evaluate_heldout(env, act: Callable[[np.ndarray], np.ndarray], *, max_env_steps: int = 100_000) -> dict:
@@ -418,13 +466,14 @@ def arg(args, name: str, default):
     return default if v is None else v
 
 
-def split_train(dataset: str, data_dir, eval_episodes: int, config=None):
-    """(training episodes, held-out episodes): the train split minus its last `eval_episodes`."""
+def split_train(dataset: str, data_dir, eval_episodes: int, config=None, mode: str = "spread"):
+    """(training episodes, held-out episodes): `split_heldout` of the train split with `eval_episodes` (at most
+    half of it) held out."""
     from crowdzoo.config import DEFAULT
     from crowdzoo.scenarios import get_episodes
 
     eps = get_episodes(dataset, "train", data_dir=data_dir, config=config or DEFAULT)
-    return split_heldout(eps, max(1, min(int(eval_episodes), len(eps) // 2)))
+    return split_heldout(eps, max(1, min(int(eval_episodes), len(eps) // 2)), mode)
 
 
 class RunSetup:
@@ -453,5 +502,7 @@ class RunSetup:
         out = Path(arg(args, "out", policies_dir() / method))
         out.mkdir(parents=True, exist_ok=True)
         self.stem = out / f"{self.dataset}_{self.setting}"
+        self.heldout_mode = arg(args, "heldout", "spread")
         self.train, self.heldout = split_train(self.dataset, getattr(args, "data_dir", None),
-                                               arg(args, "eval_episodes", default_eval_episodes), config)
+                                               arg(args, "eval_episodes", default_eval_episodes), config,
+                                               self.heldout_mode)

@@ -262,8 +262,9 @@ def main(args) -> int:
         "reward": "crowdnav++",
         "wall_time_s": round(wall, 1),
         "curve": curve,
+        "heldout": run.heldout_mode,
         "command": f"crowdzoo train crowdattn --dataset {dataset} --setting {setting} --transitions {transitions} "
-                   f"--seed {seed}",
+                   f"--seed {seed}" + ("" if run.heldout_mode == "spread" else f" --heldout {run.heldout_mode}"),
     }
     path = save_checkpoint(f"{stem}.pt", "crowdattn", best["state"], meta)
     write_curve(curve, stem, f"CrowdAttn {dataset}/{setting}",

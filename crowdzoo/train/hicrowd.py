@@ -2,6 +2,7 @@
 
     crowdzoo train hicrowd --algo sac|ppo --dataset synthetic|eth_ucy --setting offline|online
         [--lambda-f X] [--transitions N] [--seed S] [--num-envs B] [--out DIR] [--eval-episodes E]
+        [--heldout spread|time]
         [--mpc-safety all|nearest] [--mpc-safety-weight W] [--mpc-margin M] [--mpc-margin-weight K]
         [--mpc-lookahead S] [--mpc-lookahead-weight W]
         [--prior goal|carrot|none]
@@ -11,6 +12,8 @@ MPC control steps). SAC uses HiCrowd's settings (`SACConfig`: γ 0.99, batch 256
 1e-3 critic, 1e-3 entropy temperature, 100k transitions) and one gradient step per transition. The episodes
 come from the *train* split; E evenly spaced episodes of it are held out for the learning curve (success rate
 and return of the deterministic policy, measured every transitions/10 and at the end), never the test set.
+On ETH-UCY those can share pedestrians with training episodes; ``--heldout time`` holds out the end of each
+recording's train range instead and trains only on the episodes before it (`common.split_heldout`).
 
 The run folder (`--out`, default runs/hicrowd/<dataset>_<setting>_<algo>_seed<S>) receives:
     policy.pt      the actor at the best learning-curve point (`SELECTION`; plain tensors + metadata; what
@@ -66,6 +69,9 @@ class HiCrowdTrainOptions:
     out: str | None = None
     eval_episodes: int = 50
     """Held-out train-split episodes per learning-curve point."""
+    heldout: str = "spread"
+    """How the held-out slice is cut (`crowdzoo.train.common.split_heldout`): "spread" (evenly spaced) or "time"
+    (ETH-UCY: the end of each recording's train range, sharing no time step with the training episodes)."""
     eval_points: int = 10
     """Learning-curve points after the initial one (every transitions / eval_points)."""
     data_dir: str | None = None
@@ -133,6 +139,8 @@ class HiCrowdTrainOptions:
             raise ValueError(f"num_envs must be ≥ 1, got {o.num_envs}")
         if o.eval_episodes < 1 or o.eval_points < 1:
             raise ValueError("eval_episodes and eval_points must be ≥ 1")
+        if o.heldout not in common.HELDOUT_MODES:
+            raise ValueError(f"unknown held-out mode {o.heldout!r}; valid modes are {list(common.HELDOUT_MODES)}")
         o.batch_size = int(o.batch_size or cfg.sac.batch_size)
         o.learning_starts = int(o.learning_starts if o.learning_starts is not None
                                 else min(1000, o.transitions // 10))
@@ -165,7 +173,7 @@ def _envs(o: HiCrowdTrainOptions):
     from crowdzoo.scenarios import get_episodes
 
     episodes = get_episodes(o.dataset, "train", data_dir=o.data_dir, config=o.config)
-    train_eps, held_out = common.split_heldout(episodes, o.eval_episodes)
+    train_eps, held_out = common.split_heldout(episodes, o.eval_episodes, o.heldout)
     kw = dict(setting=o.setting, mpc_options=o.mpc_options, config=o.config, backend=o.backend,
               max_humans_observed=o.config.world.max_humans_observed)
     env = make_hicrowd_env(o.num_envs, episodes=train_eps, **kw)
@@ -528,6 +536,8 @@ def options_from_args(args) -> HiCrowdTrainOptions:
     )
     if getattr(args, "eval_episodes", None) is not None:
         o.eval_episodes = int(args.eval_episodes)
+    if getattr(args, "heldout", None) is not None:
+        o.heldout = args.heldout
     if getattr(args, "prior", None) is not None:
         if o.algo != "sac":
             raise ValueError(f"--prior applies to SAC only; PPO learns the follow point from scratch (got --algo {o.algo})")

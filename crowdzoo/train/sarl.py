@@ -322,8 +322,9 @@ def main(args) -> int:
         "wall_time_s": round(wall, 1),
         "il_time_s": round(il_time, 1),
         "curve": curve,
+        "heldout": run.heldout_mode,
         "command": f"crowdzoo train sarl --dataset {dataset} --setting {setting} --transitions {transitions} "
-                   f"--seed {seed}",
+                   f"--seed {seed}" + ("" if run.heldout_mode == "spread" else f" --heldout {run.heldout_mode}"),
     }
     path = save_checkpoint(f"{stem}.pt", "sarl", best["state"], meta)
     write_curve(curve, stem, f"SARL {dataset}/{setting}",
