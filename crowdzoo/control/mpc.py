@@ -309,6 +309,16 @@ def _predict(hp, hv, mask, dt, horizon, qx, qy, vx, vy):
     return n
 
 
+@numba.njit(cache=True, inline="always")
+def _pedestrian_term(dx, dy, d_c, margin, w_margin):
+    """One pedestrian's J_safe term at offset (dx, dy): exp(d_c − d) (+ w_margin·(margin − d) inside the margin)."""
+    d = math.sqrt(dx * dx + dy * dy)
+    e = math.exp(d_c - d)
+    if d < margin:
+        e += w_margin * (margin - d)
+    return e
+
+
 @numba.njit(cache=True)
 def _lookahead(path, ctrl, qx, qy, vx, vy, n, d_c, nearest, margin, w_margin, lookahead, w_look):
     """The lookahead term: each pedestrian's J_safe term at its closest approach over the `lookahead` seconds
@@ -332,12 +342,7 @@ def _lookahead(path, ctrl, qx, qy, vx, vy, n, d_c, nearest, margin, w_margin, lo
         t = 0.0
         if uu > 0.0:
             t = min(max(-(rx * ux + ry * uy) / uu, 0.0), lookahead)
-        dx = rx + ux * t
-        dy = ry + uy * t
-        d = math.sqrt(dx * dx + dy * dy)
-        e = math.exp(d_c - d)
-        if d < margin:
-            e += w_margin * (margin - d)
+        e = _pedestrian_term(rx + ux * t, ry + uy * t, d_c, margin, w_margin)
         if nearest:
             s = max(s, e)
         else:
@@ -384,12 +389,7 @@ def _safe_from(path, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, start,
         py = path[t + 1, 1]
         s = 0.0
         for i in range(n):
-            dx = px - qx[t, i]
-            dy = py - qy[t, i]
-            d = math.sqrt(dx * dx + dy * dy)
-            e = math.exp(d_c - d)
-            if d < margin:
-                e += w_margin * (margin - d)
+            e = _pedestrian_term(px - qx[t, i], py - qy[t, i], d_c, margin, w_margin)
             if nearest:
                 s = max(s, e)
             else:
