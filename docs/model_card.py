@@ -21,7 +21,9 @@ REPO = Path(__file__).resolve().parents[1]
 SETTING_WORDS = {"online": "online (ORCA pedestrians)", "offline": "offline (replayed tracks)"}
 DATASET_WORDS = {"synthetic": "synthetic", "eth_ucy": "ETH-UCY"}
 LABELS = {"hicrowd": "hicrowd (default SAC checkpoint)", "hicrowd-nearest": "hicrowd (SAC, nearest-pedestrian MPC)",
-          "hicrowd-anchor": "hicrowd (SAC, nearest-pedestrian MPC, carrot prior + anchor)"}
+          "hicrowd-anchor": "hicrowd (SAC, nearest-pedestrian MPC, carrot prior + anchor)",
+          "hicrowd-margin": "hicrowd (SAC, margin-cost MPC, carrot prior + anchor)",
+          "hicrowd-lookahead": "hicrowd (SAC, margin cost + lookahead MPC, carrot prior + anchor, usual held-out)"}
 
 
 def _row(name: str, m: dict) -> str:
@@ -80,6 +82,17 @@ def _mpc(mpc: dict) -> str:
     return "the default `SamplingMPC` (the paper's J_safe over all observed pedestrians)"
 
 
+def _data_row(dataset: str, opts: dict) -> str:
+    if opts.get("heldout", "spread") == "time":
+        from crowdzoo.train.common import HELDOUT_TIME_FRACTION
+
+        return (f"| data | the {dataset} train split; {opts['eval_episodes']} train episodes from the last "
+                f"{HELDOUT_TIME_FRACTION:.0%} of each recording's train range held out for the learning curve "
+                "(`--heldout time`), and only the episodes that end before that range trained on |")
+    return (f"| data | the {dataset} train split; {opts['eval_episodes']} evenly spaced train episodes held out for "
+            "the learning curve |")
+
+
 def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str], title_extra: str = "") -> str:
     train = json.loads((run / "train.json").read_text())
     curve = json.loads((run / "curve.json").read_text())
@@ -132,8 +145,7 @@ def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str],
         f"| seed | {opts['seed']} |",
         f"| wall time | {train['wall_time_s']:,.0f} s in total, {train['eval_time_s']:.0f} s of it held-out evaluation: "
         f"{train['transitions_per_s']:.0f} transitions/s on 2 CPU cores (shared with other jobs while it ran) |",
-        f"| data | the {DATASET_WORDS[ds]} train split; {opts['eval_episodes']} evenly spaced train episodes held out "
-        "for the learning curve |",
+        _data_row(DATASET_WORDS[ds], opts),
         "| file | the actor only, loaded with `torch.load(weights_only=True)` |",
         "",
         "Action: a follow point in the robot frame, in the square ±r_obs = ±5 m. The sampling MPC holds it fixed",
