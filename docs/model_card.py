@@ -23,7 +23,8 @@ DATASET_WORDS = {"synthetic": "synthetic", "eth_ucy": "ETH-UCY"}
 LABELS = {"hicrowd": "hicrowd (default SAC checkpoint)", "hicrowd-nearest": "hicrowd (SAC, nearest-pedestrian MPC)",
           "hicrowd-anchor": "hicrowd (SAC, nearest-pedestrian MPC, carrot prior + anchor)",
           "hicrowd-margin": "hicrowd (SAC, margin-cost MPC, carrot prior + anchor)",
-          "hicrowd-lookahead": "hicrowd (SAC, margin cost + lookahead MPC, carrot prior + anchor, usual held-out)"}
+          "hicrowd-lookahead": "hicrowd (SAC, margin cost + lookahead MPC, carrot prior + anchor, usual held-out)",
+          "hicrowd-lookahead-time": "hicrowd (the same, `--heldout time`)"}
 
 
 def _row(name: str, m: dict) -> str:
