@@ -249,7 +249,8 @@ class _Run:
         path = common.save_checkpoint(self.out / "policy.pt", self.best["state"], meta, kind=CHECKPOINT_KIND)
         common.save_checkpoint(self.out / "policy_last.pt", actor_state(net), {**meta, "selected_at": int(transitions)},
                                kind=CHECKPOINT_KIND)
-        title = f"HiCrowd {o.algo.upper()}, {o.dataset} {o.setting}: held-out train episodes ({o.eval_episodes})"
+        title = (f"HiCrowd {o.algo.upper()}, {o.dataset} {o.setting}: held-out train episodes ({o.eval_episodes}"
+                 + (", time-disjoint)" if o.heldout == "time" else ")"))
         self.curve.save(self.out / "curve.json", self.out / "curve.png", title=title)
         summary = {
             "options": {k: v for k, v in asdict(o).items() if k != "config"},
