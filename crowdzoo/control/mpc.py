@@ -523,13 +523,13 @@ def _solve_one(
         safe, done = _safe_from(c_path, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, start, safe, head, best,
                                 cum)
         valid = done
-        if done == H:  # (the lookahead term is ≥ 0 and needs the whole plan, so it comes after the pruning)
+        if done == H:  # not pruned; the lookahead term is ≥ 0 and needs the whole plan, so it comes after pruning
             safe += _lookahead(c_path, c_ctrl, qx, qy, vx, vy, n, d_c, nearest, margin, w_margin, lookahead, w_look)
-        if done == H and (head + safe < best or not found):  # (`not found`: keep the first even if it overflowed)
-            best = head + safe
-            best_ctrl[:] = c_ctrl
-            best_path[:] = c_path
-            found = True
+            if head + safe < best or not found:  # (`not found`: keep the first even if it overflowed)
+                best = head + safe
+                best_ctrl[:] = c_ctrl
+                best_path[:] = c_path
+                found = True
 
     for it in range(scales.shape[0]):
         center[:] = best_ctrl

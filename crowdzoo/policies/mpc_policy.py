@@ -16,10 +16,12 @@ class MPCPolicy:
     the observed pedestrians' constant-velocity predictions. It warm-starts from the robot's current control."""
 
     name = "mpc"
+    mpc_defaults: dict = {}
+    """`SamplingMPC` options of this baseline; keyword arguments given to the constructor override them."""
 
     def __init__(self, config: Config = DEFAULT, **mpc_options):
         self.config = config
-        self.mpc = SamplingMPC(config.mpc, config.robot, config.world.dt, **mpc_options)
+        self.mpc = SamplingMPC(config.mpc, config.robot, config.world.dt, **{**self.mpc_defaults, **mpc_options})
 
     def reset(self, env_ids=None) -> None:
         pass
@@ -42,9 +44,7 @@ class NearestMPCPolicy(MPCPolicy):
     equation does. Far less cautious in crowds; shown beside `mpc` because the paper's numbers come from that code."""
 
     name = "mpc-nearest"
-
-    def __init__(self, config: Config = DEFAULT, **mpc_options):
-        super().__init__(config, **{"safety": "nearest", **mpc_options})
+    mpc_defaults = {"safety": "nearest"}
 
 
 @register("mpc-carrot")
@@ -80,9 +80,7 @@ class MarginMPCPolicy(CarrotMPCPolicy):
     --mpc-margin 0.6 --mpc-margin-weight 20` gives a HiCrowd in training."""
 
     name = "mpc-margin"
-
-    def __init__(self, config: Config = DEFAULT, **mpc_options):
-        super().__init__(config, **{**MARGIN_MPC, **mpc_options})
+    mpc_defaults = MARGIN_MPC
 
 
 LOOKAHEAD_MPC = {**MARGIN_MPC, "margin": 0.65, "lookahead": 2.0}
@@ -107,6 +105,4 @@ class LookaheadMPCPolicy(CarrotMPCPolicy):
     --mpc-lookahead 2` gives a HiCrowd in training."""
 
     name = "mpc-lookahead"
-
-    def __init__(self, config: Config = DEFAULT, **mpc_options):
-        super().__init__(config, **{**LOOKAHEAD_MPC, **mpc_options})
+    mpc_defaults = LOOKAHEAD_MPC

@@ -95,6 +95,13 @@ HELDOUT_TIME_FRACTION = 0.2
 """`mode="time"`: the held-out window is the last 20 % of the steps each recording's train episodes cover."""
 
 
+def check_heldout_mode(mode: str) -> str:
+    """`mode` if it is one of `HELDOUT_MODES`, else a ValueError that lists them."""
+    if mode not in HELDOUT_MODES:
+        raise ValueError(f"unknown held-out mode {mode!r}; valid modes are {list(HELDOUT_MODES)}")
+    return mode
+
+
 def _spread(n: int, k: int) -> np.ndarray:
     return np.unique(np.floor((np.arange(k) + 0.5) * n / k).astype(np.int64))
 
@@ -113,8 +120,7 @@ def split_heldout(episodes: Sequence, num_heldout: int, mode: str = "spread") ->
     the episodes that end before it, so the two share no time step and no pedestrian state; the episodes that
     straddle the cut are used by neither. Synthetic episodes are independent crowds, so they need no such cut.
     """
-    if mode not in HELDOUT_MODES:
-        raise ValueError(f"unknown held-out mode {mode!r}; valid modes are {list(HELDOUT_MODES)}")
+    check_heldout_mode(mode)
     n = len(episodes)
     k = int(num_heldout)
     if not 0 < k < n:
@@ -126,24 +132,24 @@ def split_heldout(episodes: Sequence, num_heldout: int, mode: str = "spread") ->
     if not hasattr(episodes, "step_ranges"):
         raise ValueError("held-out mode 'time' needs recorded episodes (ETH-UCY), whose windows of a recording can "
                          "overlap; synthetic episodes are independent crowds, so use mode 'spread' for them")
-    ranges = episodes.step_ranges()  # [(recording, first step, last step)] per episode
-    recordings = list(dict.fromkeys(r for r, _, _ in ranges))  # in order of first appearance
-    cut = {}
-    for rec in recordings:
-        lo = min(a for r, a, _ in ranges if r == rec)
-        hi = max(b for r, _, b in ranges if r == rec)
-        cut[rec] = hi - HELDOUT_TIME_FRACTION * (hi - lo)
-    before = np.array([i for i, (r, _, b) in enumerate(ranges) if b < cut[r]], dtype=np.int64)
+    rec, first, last = zip(*episodes.step_ranges())  # per episode: recording, first and last step
+    rec, first, last = np.array(rec), np.array(first), np.array(last)
+    recordings = list(dict.fromkeys(rec))  # in order of first appearance
+    cut = np.empty(n)  # per episode: where its recording's held-out window begins
+    for r in recordings:
+        mine = rec == r
+        lo, hi = first[mine].min(), last[mine].max()
+        cut[mine] = hi - HELDOUT_TIME_FRACTION * (hi - lo)
+    before = np.flatnonzero(last < cut)
     # Each recording gets its share of the k held-out episodes (largest remainder), as it has of the episodes.
-    counts = np.array([sum(r == rec for r, _, _ in ranges) for rec in recordings], dtype=np.float64)
-    exact = k * counts / n
+    exact = k * np.array([np.sum(rec == r) for r in recordings], dtype=np.float64) / n
     quota = np.floor(exact).astype(np.int64)
     quota[np.argsort(-(exact - quota), kind="stable")[: k - int(quota.sum())]] += 1
     held = []
-    for rec, q in zip(recordings, quota):
-        inside = np.array([i for i, (r, a, _) in enumerate(ranges) if r == rec and a >= cut[r]], dtype=np.int64)
+    for r, q in zip(recordings, quota):
+        inside = np.flatnonzero((rec == r) & (first >= cut))
         if q > inside.size:
-            raise ValueError(f"held-out mode 'time': recording {rec!r} has {inside.size} episodes inside its "
+            raise ValueError(f"held-out mode 'time': recording {r!r} has {inside.size} episodes inside its "
                              f"held-out window, fewer than its share of {q}; ask for fewer held-out episodes")
         if q:
             held.append(inside[_spread(inside.size, int(q))])
@@ -480,7 +486,8 @@ class RunSetup:
     """What every `crowdzoo train METHOD` run reads off its arguments, checked once.
 
     Attributes: dataset, setting, transitions, seed, num_envs, log (print or no-op with --quiet), stem (output
-    path without suffix: `<out>/<dataset>_<setting>`), train and heldout (episode views of the train split).
+    path without suffix: `<out>/<dataset>_<setting>`), train and heldout (episode views of the train split),
+    heldout_mode (`--heldout`) and heldout_flag (its command-line form, "" for the default).
     """
 
     def __init__(self, args, method: str, *, settings, default_transitions: int, default_num_envs: int,
@@ -502,7 +509,8 @@ class RunSetup:
         out = Path(arg(args, "out", policies_dir() / method))
         out.mkdir(parents=True, exist_ok=True)
         self.stem = out / f"{self.dataset}_{self.setting}"
-        self.heldout_mode = arg(args, "heldout", "spread")
+        self.heldout_mode = check_heldout_mode(arg(args, "heldout", "spread"))
+        self.heldout_flag = "" if self.heldout_mode == "spread" else f" --heldout {self.heldout_mode}"
         self.train, self.heldout = split_train(self.dataset, getattr(args, "data_dir", None),
                                                arg(args, "eval_episodes", default_eval_episodes), config,
                                                self.heldout_mode)

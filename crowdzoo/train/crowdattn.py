@@ -264,7 +264,7 @@ def main(args) -> int:
         "curve": curve,
         "heldout": run.heldout_mode,
         "command": f"crowdzoo train crowdattn --dataset {dataset} --setting {setting} --transitions {transitions} "
-                   f"--seed {seed}" + ("" if run.heldout_mode == "spread" else f" --heldout {run.heldout_mode}"),
+                   f"--seed {seed}{run.heldout_flag}",
     }
     path = save_checkpoint(f"{stem}.pt", "crowdattn", best["state"], meta)
     write_curve(curve, stem, f"CrowdAttn {dataset}/{setting}",

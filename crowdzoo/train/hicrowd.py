@@ -139,8 +139,7 @@ class HiCrowdTrainOptions:
             raise ValueError(f"num_envs must be ≥ 1, got {o.num_envs}")
         if o.eval_episodes < 1 or o.eval_points < 1:
             raise ValueError("eval_episodes and eval_points must be ≥ 1")
-        if o.heldout not in common.HELDOUT_MODES:
-            raise ValueError(f"unknown held-out mode {o.heldout!r}; valid modes are {list(common.HELDOUT_MODES)}")
+        common.check_heldout_mode(o.heldout)
         o.batch_size = int(o.batch_size or cfg.sac.batch_size)
         o.learning_starts = int(o.learning_starts if o.learning_starts is not None
                                 else min(1000, o.transitions // 10))

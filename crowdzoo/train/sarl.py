@@ -324,7 +324,7 @@ def main(args) -> int:
         "curve": curve,
         "heldout": run.heldout_mode,
         "command": f"crowdzoo train sarl --dataset {dataset} --setting {setting} --transitions {transitions} "
-                   f"--seed {seed}" + ("" if run.heldout_mode == "spread" else f" --heldout {run.heldout_mode}"),
+                   f"--seed {seed}{run.heldout_flag}",
     }
     path = save_checkpoint(f"{stem}.pt", "sarl", best["state"], meta)
     write_curve(curve, stem, f"SARL {dataset}/{setting}",
