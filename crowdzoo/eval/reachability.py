@@ -33,6 +33,7 @@ import numpy as np
 from numba import njit
 
 from crowdzoo.config import DEFAULT, Config
+from crowdzoo.control.planner import dilate_disc, disc_widths
 
 
 @dataclass(frozen=True)
@@ -77,10 +78,8 @@ def _grow(start_cell, goal_xy, pos, active, max_steps, x0, y0, h, nx, ny, step_c
     si, sj = start_cell
     R[si, sj] = 1
     i0, i1, j0, j1 = si, si, sj, sj
-    r = int(math.floor(math.sqrt(step_cells2)))
-    widths = np.zeros(2 * r + 1, np.int64)
-    for k in range(-r, r + 1):
-        widths[k + r] = int(math.floor(math.sqrt(max(step_cells2 - k * k, 0.0))))
+    widths = disc_widths(step_cells2)
+    r = (widths.shape[0] - 1) // 2
     prefix = np.zeros(ny + 1, np.int64)
     N = pos.shape[1]
     for t in range(1, max_steps + 1):
@@ -89,23 +88,7 @@ def _grow(start_cell, goal_xy, pos, active, max_steps, x0, y0, h, nx, ny, step_c
         b0 = max(j0 - r, 0)
         b1 = min(j1 + r, ny - 1)
         new[a0:a1 + 1, b0:b1 + 1] = 0
-        # dilation by the disc: row i gets, from row i + k, a 1-D dilation of half-width widths[k] (prefix sums)
-        for i in range(i0, i1 + 1):
-            prefix[b0] = 0
-            for j in range(b0, b1 + 1):
-                prefix[j + 1] = prefix[j] + R[i, j]
-            if prefix[b1 + 1] == 0:
-                continue
-            for k in range(-r, r + 1):
-                ii = i + k
-                if ii < 0 or ii >= nx:
-                    continue
-                w = widths[k + r]
-                for j in range(b0, b1 + 1):
-                    lo = max(j - w, b0)
-                    hi = min(j + w, b1)
-                    if prefix[hi + 1] - prefix[lo] > 0:
-                        new[ii, j] = 1
+        dilate_disc(R, new, i0, i1, b0, b1, widths, prefix)  # R ⊕ disc(one step)
         # pedestrians at step t take their cells away
         for n in range(N):
             if not active[t, n]:
