@@ -291,9 +291,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "approach (default 0, off)")
     t.add_argument("--mpc-lookahead-weight", type=float, default=None, metavar="W",
                    help="hicrowd: weight of that lookahead term, relative to one horizon step (default 1)")
-    t.add_argument("--prior", default=None, choices=["goal", "carrot", "none"],
+    t.add_argument("--prior", default=None, choices=["goal", "carrot", "plan", "none"],
                    help="hicrowd SAC: the actor learns a residual on aiming at the goal (default), on aiming 1 m "
-                        "ahead towards it (carrot), or from scratch (none)")
+                        "ahead towards it (carrot), on the space-time planner's point (plan), or from scratch (none)")
     t.add_argument("--prior-anchor", type=float, default=None, metavar="W",
                    help="hicrowd SAC: weight (per m^2) of an L2 pull of the follow point towards the prior's (default 0)")
     t.add_argument("--quiet", action="store_true")

@@ -344,3 +344,91 @@ def test_follow_term_pays_seconds_of_following_a_compatible_flow():
     ours = follow_term(obs, DEFAULT)
     assert ours[0] == pytest.approx(raw[0] * DEFAULT.world.dt)  # one control step of following: dt seconds
     assert ours[1] == pytest.approx(0.0, abs=1e-12)  # a flow across the goal direction is not compatible
+
+
+# ------------------------------------------------------------------------------------------------ the plan prior
+def _plan_actor(seed=0, zero=False):
+    from crowdzoo.control.planner import PlannerConfig
+    from crowdzoo.policies.hicrowd import PLAN_FEATURES
+
+    torch.manual_seed(seed)
+    spec = {"obs_dim": observation_dim(DEFAULT.world.max_humans_observed) + PLAN_FEATURES, "hidden": [16],
+            "activation": "relu", "output": "tanh", "bound": R_OBS, "prior": "plan",
+            "planner": PlannerConfig().to_dict()}
+    net = build_actor(spec)
+    if zero:
+        with torch.no_grad():
+            net[-1].weight.zero_()
+            net[-1].bias.zero_()
+    return net, spec
+
+
+def test_plan_prior_observations_carry_the_planners_point():
+    """With a planner the decision env appends the plan prior's point to every observation it returns (reset, step,
+    final_obs); the point is the planner's where it planned one, the carrot elsewhere, and the env's own MPC inputs
+    are unchanged."""
+    from crowdzoo.control.planner import PLANNED, PlannerConfig, SpaceTimePlanner
+    from crowdzoo.policies.hicrowd import CARROT_DISTANCE, goal_prior_point, plan_prior_point
+
+    eps = [crowd_episode(), track_episode([[3.0, 0.0]], [[-0.5, 0.0]], limit=1.5)]  # the second ends at 1.5 s
+    plain = make_hicrowd_env(2, setting="offline", episodes=eps)
+    env = make_hicrowd_env(2, setting="offline", episodes=eps, planner=PlannerConfig())
+    D = observation_dim(DEFAULT.world.max_humans_observed)
+    assert env.single_observation_space.shape == (D + 2,) and env.observation_space.shape == (2, D + 2)
+    planner = SpaceTimePlanner()
+    o_plain, _ = plain.reset(seed=0, options={"episodes": [0, 1]})
+    o, _ = env.reset(seed=0, options={"episodes": [0, 1]})
+    ended = 0
+    for _ in range(6):
+        np.testing.assert_array_equal(o[:, :D], o_plain)
+        np.testing.assert_array_equal(o[:, D:], plan_prior_point(o_plain, planner, R_OBS).astype(np.float32))
+        a = np.tile([[2.0, 0.0]], (2, 1))
+        o_plain, *_, info_plain = plain.step(a)
+        o, r, term, trunc, info = env.step(a)
+        if "final_obs" in info:
+            np.testing.assert_array_equal(info["final_obs"][:, :D], info_plain["final_obs"])
+            assert info["final_obs"].shape == (2, D + 2)
+            ended += 1
+    assert ended
+    points, status = planner.plan(np.array([[6.0, 0.0]]), np.zeros((1, 1, 2)), np.zeros((1, 1, 2)), np.zeros((1, 1)))
+    assert status[0] == PLANNED
+    goal_only = np.zeros((1, D))
+    goal_only[0, 4] = 0.5  # the goal 0.5 m ahead: arriving, so the carrot
+    np.testing.assert_allclose(plan_prior_point(goal_only, planner, R_OBS), goal_prior_point(goal_only, R_OBS,
+                                                                                              CARROT_DISTANCE))
+    with pytest.raises(TypeError, match="PlannerConfig"):
+        make_hicrowd_env(1, setting="offline", episodes=eps[:1], planner={"horizon": 3.0})
+
+
+def test_untrained_plan_prior_actor_aims_at_the_plan_and_deploys_as_trained(tmp_path):
+    """A zero residual aims exactly (to float32) at the prior's point; the deployable policy appends that point
+    itself, so it drives the world as the decision env does, and it checkpoints with its planner."""
+    from crowdzoo.control.planner import SpaceTimePlanner
+    from crowdzoo.policies.hicrowd import plan_prior_point
+
+    net, spec = _plan_actor(zero=True)
+    pol = HiCrowdPolicy(actor=net, actor_spec=spec)
+    ep = crowd_episode()
+    world = EnvOptions(human_policy="replay").make_world(1)
+    world.reset([ep])
+    obs = world.observe()[0]
+    np.testing.assert_allclose(pol.follow_points(obs), plan_prior_point(obs, SpaceTimePlanner(), R_OBS), atol=1e-5)
+
+    net, spec = _plan_actor(seed=4)
+    from crowdzoo.control.planner import PlannerConfig
+
+    env = make_hicrowd_env(1, setting="offline", episodes=[ep], planner=PlannerConfig())
+    o, _ = env.reset(options={"episodes": [0]})
+    for _ in range(2):
+        o, *_ = env.step(actor_follow_points(net, spec, o))
+    path = save_checkpoint(tmp_path / "plan.pt", actor_state(net), {"actor_spec": spec}, kind="hicrowd")
+    pol = HiCrowdPolicy(checkpoint=path)
+    world.reset([ep])
+    pol.reset()
+    for _ in range(2 * STEPS):
+        world.step(pol.act(world.observe()[0]))
+    np.testing.assert_array_equal(world.robot_pose, env.world.robot_pose)
+    bad = save_checkpoint(tmp_path / "noplanner.pt", actor_state(net),
+                          {"actor_spec": {k: v for k, v in spec.items() if k != "planner"}}, kind="hicrowd")
+    with pytest.raises(ValueError, match=r"noplanner\.pt.*planner"):
+        HiCrowdPolicy(checkpoint=bad)

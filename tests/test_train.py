@@ -18,7 +18,7 @@ from crowdzoo.policies.hicrowd import (  # noqa: E402
 from crowdzoo.scenarios.episode import Episode  # noqa: E402
 from crowdzoo.train import common  # noqa: E402
 from crowdzoo.train.hicrowd import (  # noqa: E402
-    HiCrowdTrainOptions, _actor_spec, make_sac, ppo_actor, ppo_config, sac_actor, train,
+    HiCrowdTrainOptions, _actor_spec, _planner, make_sac, ppo_actor, ppo_config, sac_actor, train,
 )
 
 TINY = dict(transitions=96, num_envs=4, eval_episodes=2, eval_points=2, hidden=(16, 16), batch_size=16,
@@ -41,7 +41,7 @@ def empty_episode(goal=(20.0, 0.0), limit=1.5, pedestrian=False):
 
 
 # ------------------------------------------------------------------------------------------------ config
-@pytest.mark.parametrize("prior", ["goal", "carrot", "none"])
+@pytest.mark.parametrize("prior", ["goal", "carrot", "plan", "none"])
 def test_default_sac_carries_the_papers_settings(prior):
     sac = DEFAULT.sac
     assert (sac.gamma, sac.batch_size, sac.lr_actor, sac.lr_critic, sac.lr_entropy, sac.transitions) == (
@@ -50,7 +50,7 @@ def test_default_sac_carries_the_papers_settings(prior):
     assert o.transitions == sac.transitions and o.batch_size == sac.batch_size
     o = HiCrowdTrainOptions(transitions=64, num_envs=2, eval_episodes=2, learning_starts=8, batch_size=8,
                             hidden=(8,), quiet=True, prior=prior).resolved()
-    env = make_hicrowd_env(2, setting="online", episodes=[empty_episode(limit=30.0)])
+    env = make_hicrowd_env(2, setting="online", episodes=[empty_episode(limit=30.0)], planner=_planner(o))
     model = make_sac(o, env)
     assert model.gamma == sac.gamma and model.batch_size == 8
 
@@ -66,14 +66,15 @@ def test_default_sac_carries_the_papers_settings(prior):
     obs = np.random.default_rng(0).normal(size=(5, spec["obs_dim"])).astype(np.float32)
     want, _ = model.predict(obs, deterministic=True)
     np.testing.assert_allclose(actor_follow_points(sac_actor(model, spec), spec, obs), want, atol=1e-5)
-    if prior != "none":  # a zero network aims where the prior does: the goal (at most 4 m away), or ≥ 1 m ahead
-        net = sac_actor(model, spec)
+    if prior != "none":  # a zero network aims where the prior does: the goal (at most 4 m away), ≥ 1 m ahead, or
+        net = sac_actor(model, spec)  # at the plan's point, which the observation carries in its last two entries
         for m in net:
             if hasattr(m, "weight"):
                 m.weight.data.zero_()
                 m.bias.data.zero_()
-        np.testing.assert_allclose(actor_follow_points(net, spec, obs),
-                                   goal_prior_point(obs, spec["bound"], PRIOR_MIN_DISTANCE[prior]), atol=1e-5)
+        want = obs[:, -2:] if prior == "plan" else goal_prior_point(obs, spec["bound"], PRIOR_MIN_DISTANCE[prior])
+        np.testing.assert_allclose(actor_follow_points(net, spec, obs), want, atol=1e-5)
+        assert ("planner" in spec) == (prior == "plan")
 
 
 def test_goal_and_carrot_prior_points():
@@ -240,6 +241,25 @@ def test_cli_train_runs(tmp_path, capsys):
     assert main(["train", "sarl", "--mpc-lookahead", "2", "--out", str(tmp_path / "x")]) == 2
     assert "--mpc-lookahead" in capsys.readouterr().err
 
+
+
+def test_cli_train_with_the_plan_prior(tmp_path):
+    """`--prior plan`: the training observations carry the planner's point, the checkpoint records the planner, and
+    the loaded policy plans for itself from plain robot observations."""
+    from crowdzoo.cli import main
+    from crowdzoo.control.planner import PlannerConfig
+
+    out = tmp_path / "plan"
+    assert main(["train", "hicrowd", "--transitions", "48", "--num-envs", "2", "--eval-episodes", "2", "--quiet",
+                 "--setting", "offline", "--prior", "plan", "--prior-anchor", "1", "--out", str(out)]) == 0
+    pol = HiCrowdPolicy(checkpoint=out / "policy.pt")
+    assert pol.spec["prior"] == "plan" and pol.planner.config == PlannerConfig()
+    assert pol.spec["obs_dim"] == pol.obs_dim + 2
+    assert json.loads((out / "train.json").read_text())["options"]["prior"] == "plan"
+    obs = make_hicrowd_env(3, setting="offline").reset(seed=0)[0]
+    assert obs.shape[1] == pol.obs_dim
+    a = pol.act(obs)
+    assert a.shape == (3, 2) and np.all(np.isfinite(a))
 
 # ------------------------------------------------------------------------------------------------ checkpoints
 def test_checkpoint_errors_name_the_file(tmp_path):

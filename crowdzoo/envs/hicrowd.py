@@ -95,6 +95,10 @@ class HiCrowdDecisionEnv(CrowdVectorEnv):
     state, goal and the K nearest pedestrians within r_obs, all rotated into the robot frame; padding rows are
     zero with mask 0). Batched: (B, 6 + 5K).
 
+    With ``planner`` (a `crowdzoo.control.planner.PlannerConfig`: the "plan" prior of
+    `crowdzoo.policies.hicrowd`), each observation also carries that prior's follow point (2 more entries, m,
+    robot frame; `crowdzoo.policies.hicrowd.with_plan`), computed at each decision: Box(6 + 5K + 2).
+
     ## Rewards
     Summed over the decision's control steps k (HiCrowd Sec. III-C; the public HiCrowd code kept only the last)::
 
@@ -126,16 +130,17 @@ class HiCrowdDecisionEnv(CrowdVectorEnv):
     `episode_index`.
 
     ## Arguments
-    `HiCrowdDecisionEnv(num_envs=8, *, mpc_options=None, **options)`: `options` are those of
+    `HiCrowdDecisionEnv(num_envs=8, *, mpc_options=None, planner=None, **options)`: `options` are those of
     `crowdzoo.vector_env` (dataset, human_policy, split, episodes, config, ...); λ_f is
     `config.reward.lambda_follow`. `mpc_options` go to `SamplingMPC` (default: its defaults, as the `mpc`
-    baseline). `make_hicrowd_env` takes HiCrowd's `setting` and `lambda_follow` directly.
+    baseline). `planner` (default None) appends the plan prior's point to the observations.
+    `make_hicrowd_env` takes HiCrowd's `setting` and `lambda_follow` directly.
 
     ## Version History
     - v0: initial release.
     """
 
-    def __init__(self, num_envs: int = 8, *, mpc_options: dict | None = None, **options: Any):
+    def __init__(self, num_envs: int = 8, *, mpc_options: dict | None = None, planner=None, **options: Any):
         super().__init__(num_envs, **options)
         cfg = self.config
         r = float(cfg.world.observation_radius)
@@ -147,14 +152,34 @@ class HiCrowdDecisionEnv(CrowdVectorEnv):
         self.action_space = spaces.Box(-r, r, (self.num_envs, 2), np.float32)
         self.mpc_options = dict(mpc_options or {})
         self.mpc = SamplingMPC(cfg.mpc, cfg.robot, cfg.world.dt, **self.mpc_options)
+        self.planner = None
+        """The `SpaceTimePlanner` whose follow point each observation carries (the "plan" prior), or None."""
+        if planner is not None:
+            from crowdzoo.control.planner import PlannerConfig, SpaceTimePlanner
+            from crowdzoo.policies.hicrowd import PLAN_FEATURES
+
+            if not isinstance(planner, PlannerConfig):
+                raise TypeError(f"planner must be a PlannerConfig, got {type(planner).__name__}")
+            self.planner = SpaceTimePlanner(planner, cfg.robot, cfg.world)
+            D = self.single_observation_space.shape[0] + PLAN_FEATURES
+            self.single_observation_space = spaces.Box(-np.inf, np.inf, (D,), np.float32)
+            self.observation_space = spaces.Box(-np.inf, np.inf, (self.num_envs, D), np.float32)
         self._obs: np.ndarray | None = None
+
+    def _out(self, obs: np.ndarray) -> np.ndarray:
+        """What the env returns for robot observations `obs`: themselves, or with the plan prior's point appended."""
+        if self.planner is None:
+            return obs
+        from crowdzoo.policies.hicrowd import with_plan
+
+        return with_plan(obs, self.planner, self.follow_bound)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, infos = super().reset(seed=seed, options=options)
         self._obs = obs
         B = self.num_envs
         infos.update({k: np.zeros(B) for k in REWARD_TERMS}, control_steps=np.zeros(B, np.int64))
-        return obs, infos
+        return self._out(obs), infos
 
     def step(self, actions):
         if self._obs is None:
@@ -209,14 +234,14 @@ class HiCrowdDecisionEnv(CrowdVectorEnv):
         }
         obs = self._autoreset(obs, infos, terminated | truncated)
         self._obs = obs
-        return obs, reward, terminated, truncated, infos
+        return self._out(obs), reward, terminated, truncated, infos
 
     def _autoreset(self, obs: np.ndarray, infos: dict, done: np.ndarray) -> np.ndarray:
         """SAME_STEP autoreset of the `done` envs (as `crowdzoo.vector_env`); returns the new observations."""
         ids = np.flatnonzero(done)
         if ids.size == 0:
             return obs
-        infos["final_obs"] = obs.copy()
+        infos["final_obs"] = self._out(obs).copy()
         infos["final_info"] = {k: v.copy() for k, v in infos.items() if k != "final_obs"}
         infos["_final_obs"] = done.copy()
         infos["_final_info"] = done.copy()
@@ -249,10 +274,12 @@ def make_hicrowd_env(
     setting: str = "online",
     lambda_follow: float | None = None,
     mpc_options: dict | None = None,
+    planner=None,
     **options: Any,
 ) -> HiCrowdDecisionEnv:
     """A `HiCrowdDecisionEnv` for HiCrowd's `setting` ("online": ORCA pedestrians, "offline": replay) with
-    λ_f = `lambda_follow` (default: the config's). Other options as `crowdzoo.vector_env`."""
+    λ_f = `lambda_follow` (default: the config's); `planner` as `HiCrowdDecisionEnv`. Other options as
+    `crowdzoo.vector_env`."""
     if setting not in SETTINGS:
         raise ValueError(f"unknown setting {setting!r}; valid settings are {sorted(SETTINGS)}")
     if "human_policy" in options:
@@ -265,5 +292,5 @@ def make_hicrowd_env(
         if not np.isfinite(lf):
             raise ValueError(f"lambda_follow must be finite, got {lambda_follow}")
         config = config.replace(reward=config.reward.replace(lambda_follow=lf))
-    return HiCrowdDecisionEnv(num_envs, mpc_options=mpc_options, human_policy=SETTINGS[setting], config=config,
+    return HiCrowdDecisionEnv(num_envs, mpc_options=mpc_options, planner=planner, human_policy=SETTINGS[setting], config=config,
                               **options)

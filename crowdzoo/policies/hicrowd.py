@@ -15,7 +15,10 @@ weights as plain tensors and its architecture in the metadata (`actor_spec`): an
 then either `tanh` scaled to the follow-point square (SAC) or a clip to it (PPO's Gaussian mean). With
 ``"prior": "goal"`` the network's output is a residual on a fixed goal prior (`prior_offset`): the untrained
 actor aims at the goal like the `mpc` baseline, and training learns where to deviate from it. ``"carrot"``
-aims 1 m ahead towards the goal instead, so that the MPC drives through it (`CARROT_DISTANCE`).
+aims 1 m ahead towards the goal instead, so that the MPC drives through it (`CARROT_DISTANCE`). ``"plan"`` aims
+where the space-time planner (`crowdzoo.control.planner`) has the robot in 2 s, on a path that stays clear of
+the observed pedestrians' constant-velocity predictions for 3 s; that actor takes the robot observation with the
+plan's point appended (`with_plan`), which the policy computes itself, once per decision, as the training env does.
 """
 
 from __future__ import annotations
@@ -26,14 +29,14 @@ import numpy as np
 
 from crowdzoo.config import DEFAULT, Config
 from crowdzoo.control.mpc import SamplingMPC
-from crowdzoo.core.observation import observation_dim
+from crowdzoo.core.observation import observation_dim, split_observation
 from crowdzoo.envs.hicrowd import SETTINGS, held_follow_point, hold_follow_point, mpc_control
 from crowdzoo.policies.base import register
 
 CHECKPOINT_KIND = "hicrowd"
 ACTIVATIONS = ("relu", "elu", "tanh")
 OUTPUTS = ("tanh", "clip")
-PRIORS = ("none", "goal", "carrot")
+PRIORS = ("none", "goal", "carrot", "plan")
 PRIOR_REACH = 0.8
 """The goal prior's point lies at most this fraction of the follow-point bound from the robot (4 m of 5 m)."""
 CARROT_DISTANCE = 1.0
@@ -46,7 +49,9 @@ came within 0.6 m of the goal). A point 1 m ahead makes the plan drive through t
 there lifts its SR from 0.628 to 0.716 on ETH-UCY online, 0.628 to 0.688 offline and 0.85 to 0.92 on
 synthetic online (first 200 test episodes); 2 m did no better than 1 m."""
 PRIOR_MIN_DISTANCE = {"goal": 0.0, "carrot": CARROT_DISTANCE}
-"""Each prior's `goal_prior_point` min_distance (m)."""
+"""The goal priors' `goal_prior_point` min_distance (m)."""
+PLAN_FEATURES = 2
+"""Observation entries that the "plan" prior appends (`with_plan`): its follow point (m, robot frame)."""
 
 
 def goal_prior_point(obs, bound: float, min_distance: float = 0.0):
@@ -64,20 +69,50 @@ def goal_prior_point(obs, bound: float, min_distance: float = 0.0):
     return g * (n.clamp(lo, reach) / n.clamp_min(1e-9))
 
 
+def plan_prior_point(obs: np.ndarray, planner, bound: float) -> np.ndarray:
+    """The "plan" prior's follow point (B, 2) (m, robot frame) of robot observations (B, 6 + 5K): the space-time
+    planner's point (`crowdzoo.control.planner.SpaceTimePlanner`) where it planned one, and the carrot
+    (`goal_prior_point` with `CARROT_DISTANCE`) where the goal is reached within its follow time or no
+    collision-free position was left."""
+    from crowdzoo.control.planner import PLANNED
+
+    obs = np.asarray(obs, np.float64)
+    parts = split_observation(obs)
+    points, status = planner.plan(parts.goal, parts.humans[..., 0:2], parts.humans[..., 2:4], parts.mask)
+    carrot = goal_prior_point(obs, bound, CARROT_DISTANCE)
+    return np.where((status == PLANNED)[:, None], points, carrot)
+
+
+def with_plan(obs: np.ndarray, planner, bound: float) -> np.ndarray:
+    """Robot observations (B, 6 + 5K) with the "plan" prior's point appended, (B, 6 + 5K + `PLAN_FEATURES`)
+    float32: what an actor with the "plan" prior takes (the decision env's observations with a planner)."""
+    obs = np.asarray(obs)
+    return np.concatenate([obs.astype(np.float32), plan_prior_point(obs, planner, bound).astype(np.float32)], axis=1)
+
+
+def prior_point(obs, spec: dict):
+    """The follow point (B, 2) (m) of the prior of `spec` for actor inputs `obs` (B, D), torch or numpy: the
+    point that `with_plan` appended ("plan"), or `goal_prior_point` ("goal", "carrot")."""
+    if spec["prior"] == "plan":
+        return obs[:, -PLAN_FEATURES:]
+    return goal_prior_point(obs, float(spec["bound"]), PRIOR_MIN_DISTANCE[spec["prior"]])
+
+
 def prior_offset(obs, spec: dict):
     """What the actor adds to its network output before `output`, given observations (B, D) (torch or numpy).
 
-    "none": 0. "goal" and "carrot": the prior's follow point p (`goal_prior_point`, "carrot" with
-    min_distance `CARROT_DISTANCE`) in the output's pre-activation units, atanh(p / bound) for "tanh" and p for
-    "clip". A network that outputs 0 thus aims the MPC at the goal, as the `mpc` baseline does ("goal"), or
-    1 m ahead towards it ("carrot"), and learning starts from there and moves the follow point towards flows
-    and gaps (a residual policy).
+    "none": 0. Otherwise the prior's follow point p (`prior_point`: "goal", "carrot" with min_distance
+    `CARROT_DISTANCE`, or the space-time plan's point, "plan") in the output's pre-activation units,
+    atanh(p / bound) for "tanh" and p for "clip". A network that outputs 0 thus aims the MPC at the goal, as the
+    `mpc` baseline does ("goal"), 1 m ahead towards it ("carrot"), or where the planner would be in its follow
+    time ("plan"), and learning starts from there and moves the follow point towards flows and gaps (a residual
+    policy).
     """
     prior = spec.get("prior", "none")
     if prior == "none":
         return 0.0
     bound = float(spec["bound"])
-    p = goal_prior_point(obs, bound, PRIOR_MIN_DISTANCE[prior])
+    p = prior_point(obs, spec)
     if spec["output"] == "clip":
         return p
     if isinstance(obs, np.ndarray):
@@ -117,7 +152,19 @@ def check_actor_spec(spec: dict) -> dict:
         raise ValueError(f"actor_spec bound must be > 0, got {spec['bound']!r}")
     if spec.get("prior", "none") not in PRIORS:
         raise ValueError(f"actor_spec prior must be one of {PRIORS}, got {spec.get('prior')!r}")
+    if spec.get("prior") == "plan":
+        planner_config(spec)
     return spec
+
+
+def planner_config(spec: dict):
+    """The `PlannerConfig` recorded in an actor spec with the "plan" prior (`spec["planner"]`)."""
+    from crowdzoo.control.planner import PlannerConfig
+
+    d = spec.get("planner")
+    if not isinstance(d, dict):
+        raise ValueError(f"actor_spec with the plan prior needs a 'planner' dict, got {d!r}")
+    return PlannerConfig.from_dict(d).check()
 
 
 def build_actor(spec: dict, state: dict | None = None):
@@ -208,9 +255,19 @@ class HiCrowdPolicy:
             if mpc_options is None:
                 mpc_options = self.meta.get("mpc_options") or {}
         K = config.world.max_humans_observed
-        if self.spec["obs_dim"] != observation_dim(K):
+        self.obs_dim = observation_dim(K)
+        """Length of the robot observations `act` takes."""
+        self.planner = None
+        """The space-time planner of the "plan" prior (`plan_prior_point`), None for the other priors."""
+        extra = 0
+        if self.spec.get("prior") == "plan":
+            from crowdzoo.control.planner import SpaceTimePlanner
+
+            self.planner = SpaceTimePlanner(planner_config(self.spec), config.robot, config.world)
+            extra = PLAN_FEATURES
+        if self.spec["obs_dim"] != self.obs_dim + extra:
             raise ValueError(f"the actor takes observations of length {self.spec['obs_dim']}, but K = {K} gives "
-                             f"{observation_dim(K)}; use the config it was trained with")
+                             f"{self.obs_dim + extra}; use the config it was trained with")
         self.mpc = SamplingMPC(config.mpc, config.robot, config.world.dt, **(mpc_options or {}))
         self.period = int(config.mpc.steps_per_decision)
         self._count = np.zeros(0, np.int64)
@@ -231,14 +288,17 @@ class HiCrowdPolicy:
             self._count[ids] = 0
 
     def follow_points(self, obs: np.ndarray) -> np.ndarray:
-        """The actor's deterministic follow points for `obs` (B, D): (B, 2) m, robot frame."""
+        """The actor's deterministic follow points for robot observations `obs` (B, 6 + 5K): (B, 2) m, robot
+        frame. With the "plan" prior the planner's point is appended first (`with_plan`), as in training."""
+        if self.planner is not None:
+            obs = with_plan(obs, self.planner, float(self.spec["bound"]))
         return actor_follow_points(self.actor, self.spec, obs)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Controls (B, 2) (v m/s, ω rad/s) for observations `obs` (B, 6 + 5K)."""
         obs = np.asarray(obs, np.float32)
-        if obs.ndim != 2 or obs.shape[1] != self.spec["obs_dim"]:
-            raise ValueError(f"obs must have shape (B, {self.spec['obs_dim']}), got {obs.shape}")
+        if obs.ndim != 2 or obs.shape[1] != self.obs_dim:
+            raise ValueError(f"obs must have shape (B, {self.obs_dim}), got {obs.shape}")
         B = obs.shape[0]
         self._ensure(B)
         new = np.flatnonzero(self._count % self.period == 0)

@@ -5,7 +5,7 @@
         [--heldout spread|time]
         [--mpc-safety all|nearest] [--mpc-safety-weight W] [--mpc-margin M] [--mpc-margin-weight K]
         [--mpc-lookahead S] [--mpc-lookahead-weight W]
-        [--prior goal|carrot|none]
+        [--prior goal|carrot|plan|none]
 
 A transition is one high-level decision (`crowdzoo.envs.hicrowd.HiCrowdDecisionEnv`: a follow point, then 10
 MPC control steps). SAC uses HiCrowd's settings (`SACConfig`: γ 0.99, batch 256, learning rates 3e-4 actor,
@@ -108,8 +108,9 @@ class HiCrowdTrainOptions:
     warm-up only postponed that dip (0.64 at 10k, 0.44 at 20k, against 0.46 without), so the default is 0."""
     prior: str = "goal"
     """SAC actor prior (`crowdzoo.policies.hicrowd.prior_offset`): "goal" learns a residual on aiming at the goal
-    (capped at 4 m), "carrot" on aiming at least 1 m ahead towards it, "none" learns the follow point from
-    scratch. PPO always uses "none"."""
+    (capped at 4 m), "carrot" on aiming at least 1 m ahead towards it, "plan" on the space-time planner's point
+    (`crowdzoo.control.planner`, `PlannerConfig` defaults; the observations carry that point), "none" learns the
+    follow point from scratch. PPO always uses "none"."""
     prior_anchor: float = 0.0
     """SAC with a prior: weight (per m²) of an L2 anchor that pulls the deterministic follow point towards the
     prior's point, w · mean ‖f(s) − p(s)‖² over each actor minibatch, added to SAC's actor loss (the critics and α
@@ -156,7 +157,7 @@ class HiCrowdTrainOptions:
         if not (o.prior_anchor >= 0 and math.isfinite(o.prior_anchor)):
             raise ValueError(f"prior_anchor must be a number ≥ 0, got {o.prior_anchor}")
         if o.prior_anchor > 0 and (o.algo != "sac" or o.prior == "none"):
-            raise ValueError("prior_anchor needs --algo sac and a prior (goal or carrot) to anchor to")
+            raise ValueError("prior_anchor needs --algo sac and a prior (goal, carrot or plan) to anchor to")
         if o.algo == "ppo":
             o.prior = "none"
         o.out = o.out or f"runs/hicrowd/{o.dataset}_{o.setting}_{o.algo}_seed{o.seed}"
@@ -174,14 +175,26 @@ def _envs(o: HiCrowdTrainOptions):
     episodes = get_episodes(o.dataset, "train", data_dir=o.data_dir, config=o.config)
     train_eps, held_out = common.split_heldout(episodes, o.eval_episodes, o.heldout)
     kw = dict(setting=o.setting, mpc_options=o.mpc_options, config=o.config, backend=o.backend,
-              max_humans_observed=o.config.world.max_humans_observed)
+              max_humans_observed=o.config.world.max_humans_observed, planner=_planner(o))
     env = make_hicrowd_env(o.num_envs, episodes=train_eps, **kw)
     return env, make_hicrowd_env(len(held_out), episodes=held_out, **kw), train_eps
 
 
+def _planner(o: HiCrowdTrainOptions):
+    """The `PlannerConfig` of the "plan" prior (its observations carry the planner's point), else None."""
+    if o.prior != "plan":
+        return None
+    from crowdzoo.control.planner import PlannerConfig
+
+    return PlannerConfig()
+
+
 def _actor_spec(o: HiCrowdTrainOptions, env, output: str, activation: str) -> dict:
-    return {"obs_dim": int(env.single_observation_space.shape[0]), "hidden": [int(h) for h in o.hidden],
+    spec = {"obs_dim": int(env.single_observation_space.shape[0]), "hidden": [int(h) for h in o.hidden],
             "activation": activation, "output": output, "bound": float(env.follow_bound), "prior": o.prior}
+    if o.prior == "plan":
+        spec["planner"] = _planner(o).to_dict()
+    return spec
 
 
 def _meta(o: HiCrowdTrainOptions, spec: dict, transitions: int, wall: float) -> dict:
@@ -318,7 +331,7 @@ def _prior_policy_class(spec: dict):
 
     import torch
 
-    from crowdzoo.policies.hicrowd import PRIOR_MIN_DISTANCE, goal_prior_point, prior_offset
+    from crowdzoo.policies.hicrowd import prior_offset, prior_point
 
     class PriorActor(Actor):
         anchor_obs = None
@@ -334,7 +347,7 @@ def _prior_policy_class(spec: dict):
             """weight · mean ‖f − p‖² of the deterministic follow point f and the prior's p on `anchor_obs` (m²)."""
             obs = self.anchor_obs
             mean, _, _ = super().get_action_dist_params(obs)  # the residual, pre-tanh
-            p = goal_prior_point(obs, spec["bound"], PRIOR_MIN_DISTANCE[spec["prior"]])
+            p = prior_point(obs, spec)
             f = spec["bound"] * torch.tanh(mean + prior_offset(obs, spec))
             return weight * ((f - p) ** 2).sum(-1).mean()
 
