@@ -112,10 +112,11 @@ def median_time(fn, calls: int) -> float:
     return float(np.median(ts))
 
 
-def versus(variant: SamplingMPC, reference: SamplingMPC, label: str, make_scene, n_single: int, n_batch: int) -> None:
-    """Print the per-env solve time of `variant` beside `reference` on the same scenes (`make_scene(B, K)`), one
+def versus(variant, reference: SamplingMPC, label: str, make_scene, n_single: int, n_batch: int,
+           ref_label: str = "paper") -> None:
+    """Print the per-env time of `variant.plan` beside `reference.plan` on the same scenes (`make_scene(B, K)`), one
     env and 64 batched, at 20 and 60 humans: medians over calls and their ratio."""
-    head = f"{'humans':>6} {'envs':>4} | {label + ' ms/env':>14} {'paper ms/env':>12} {'ratio':>6}"
+    head = f"{'humans':>6} {'envs':>4} | {label + ' ms/env':>14} {ref_label + ' ms/env':>14} {'ratio':>6}"
     print(head)
     print("-" * len(head))
     for K in (20, 60):
@@ -125,7 +126,7 @@ def versus(variant: SamplingMPC, reference: SamplingMPC, label: str, make_scene,
         singles = lambda m: median_time(lambda: m.plan(*single[next(it) % 32]), n_single)  # noqa: E731
         for B, time_of in ((1, singles), (64, lambda m: median_time(lambda: m.plan(*batch), n_batch) / 64)):
             t_v, t_r = time_of(variant), time_of(reference)
-            print(f"{K:>6} {B:>4} | {t_v * 1e3:>14.3f} {t_r * 1e3:>12.3f} {t_v / t_r:>5.2f}x")
+            print(f"{K:>6} {B:>4} | {t_v * 1e3:>14.3f} {t_r * 1e3:>14.3f} {t_v / t_r:>5.2f}x")
 
 
 def main() -> None:
@@ -214,6 +215,24 @@ def main() -> None:
     print(f"\nmargin cost with lookahead ({', '.join(f'{k}={v}' for k, v in LOOKAHEAD_MPC.items())}), same solver; "
           "the paper cost's time beside it")
     versus(look, solver, "lookahead", lambda B, K: scenes(rng, B, K), n_single, n_batch)
+
+    # The space-time planner (`mpc-plan`'s follow point, `crowdzoo.control.planner`), once per control step
+    # before that MPC: its time beside the lookahead MPC's solve, goals 3-9 m away (the same scenes, follow x 3).
+    from crowdzoo.control.planner import SpaceTimePlanner
+    from crowdzoo.policies.mpc_policy import PlanMPCPolicy
+
+    planner = PlanMPCPolicy().planner
+    planner.plan(*scenes(rng, 1, 3))
+
+    def far(B, K):
+        follow, *rest = scenes(rng, B, K)
+        return (3.0 * follow, *rest)
+
+    assert isinstance(planner, SpaceTimePlanner)
+    c = planner.config
+    print(f"\nspace-time planner of mpc-plan ({c.horizon} s in {c.step} s steps, {c.cell} m cells), per call; "
+          "the lookahead MPC's solve beside it")
+    versus(planner, look, "planner", far, n_single, n_batch, ref_label="lookahead")
 
     print("\n82-arc columns for 64 envs are 64 × the single-env median (they have no batched form).")
     print(f"J columns: mean over {n_quality} scenes per crowd size; "

@@ -13,7 +13,8 @@ from crowdzoo.eval.metrics import format_table
 HERE = Path(__file__).parent / "results"
 ORDER = ["hicrowd", "mpc", "crowdattn", "orca", "sarl", "straight", "hicrowd-ppo", "hicrowd-nearest",
          "hicrowd-ppo-nearest", "mpc-nearest", "hicrowd-anchor", "mpc-carrot",
-         "hicrowd-margin", "mpc-margin", "hicrowd-lookahead", "hicrowd-lookahead-time", "mpc-lookahead"]
+         "hicrowd-margin", "mpc-margin", "hicrowd-lookahead", "hicrowd-lookahead-time", "mpc-lookahead",
+         "hicrowd-plan", "mpc-plan"]
 NAMES = {"hicrowd": "HiCrowd (crowdzoo)", "mpc": "MPC", "crowdattn": "CrowdAttn", "orca": "ORCA", "sarl": "SARL",
          "straight": "Straight (floor)", "hicrowd-nearest": "HiCrowd, nearest-pedestrian MPC",
          "mpc-nearest": "MPC, nearest pedestrian (public code's J_safe)", "hicrowd-ppo": "HiCrowd, PPO",
@@ -24,7 +25,9 @@ NAMES = {"hicrowd": "HiCrowd (crowdzoo)", "mpc": "MPC", "crowdattn": "CrowdAttn"
          "mpc-margin": "MPC, margin cost, aimed 1 m ahead (carrot)",
          "hicrowd-lookahead": "HiCrowd, margin cost + 2 s lookahead MPC, carrot prior + anchor",
          "hicrowd-lookahead-time": "HiCrowd, the same, time-disjoint held-out (`--heldout time`)",
-         "mpc-lookahead": "MPC, margin cost + 2 s lookahead, aimed 1 m ahead (carrot)"}
+         "mpc-lookahead": "MPC, margin cost + 2 s lookahead, aimed 1 m ahead (carrot)",
+         "hicrowd-plan": "HiCrowd, margin cost + 2 s lookahead MPC, space-time plan prior + anchor",
+         "mpc-plan": "MPC, margin cost + 2 s lookahead, aimed along a 3 s space-time plan"}
 PAPER_HICROWD = {("eth_ucy", "online"): (1.00, 19.10, 0.001), ("synthetic", "online"): (1.00, 30.88, 0.000),
                  ("eth_ucy", "offline"): (0.88, 21.82, 0.001), ("synthetic", "offline"): (0.99, 35.21, 0.000)}
 """HiCrowd's own results in its paper (SR, NT, FF) on its episodes, for reference; the other columns are not given."""

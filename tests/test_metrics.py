@@ -42,7 +42,8 @@ def test_aggregate_edge_cases():
 
 
 def test_policies_registered():
-    assert {"straight", "orca", "mpc", "mpc-nearest", "mpc-carrot", "mpc-margin", "mpc-lookahead"} <= set(policy_names())
+    assert {"straight", "orca", "mpc", "mpc-nearest", "mpc-carrot", "mpc-margin", "mpc-lookahead",
+            "mpc-plan"} <= set(policy_names())
     with pytest.raises(ValueError, match="valid policies"):
         make_policy("teleport")
 
@@ -109,6 +110,17 @@ def test_mpc_lookahead_is_caught_from_behind_less_often_on_eth(eth_ucy_dir):
     margin = evaluate(make_policy("mpc-margin"), eps, human_policy="replay", num_envs=16).metrics
     assert look["CR"] < margin["CR"] and look["SR"] > margin["SR"], (look, margin)
 
+
+def test_mpc_plan_waits_for_gaps_in_eths_streams(eth_ucy_dir):
+    """`mpc-plan` is `mpc-lookahead` aimed at the space-time planner's point (1 s along a path that stays clear of
+    3 s of constant-velocity predictions). On the 100 offline ETH test episodes, the fast streams that carry the
+    carrot-aimed MPC along, it collides clearly less often than `mpc-lookahead` (measured: 10 against 18)."""
+    policy = make_policy("mpc-plan")
+    assert policy.planner.config.follow_time == 1.0 and policy.mpc.lookahead == 2.0
+    eps = [e for e in get_episodes("eth_ucy", "test", data_dir=str(eth_ucy_dir)) if e.scene == "eth"]
+    plan = evaluate(policy, eps, human_policy="replay", num_envs=16).metrics
+    look = evaluate(make_policy("mpc-lookahead"), eps, human_policy="replay", num_envs=16).metrics
+    assert plan["CR"] < look["CR"] - 0.04 and plan["SR"] > look["SR"], (plan, look)
 
 def test_mpc_margin_is_mpc_carrot_with_the_margin_cost_and_crosses_faster():
     """`mpc-margin` plans with `MARGIN_MPC`; on synthetic test episodes (online) it reaches the goal at least as

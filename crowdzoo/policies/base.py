@@ -41,6 +41,7 @@ BUILTIN = {
     "mpc-carrot": "crowdzoo.policies.mpc_policy",
     "mpc-margin": "crowdzoo.policies.mpc_policy",
     "mpc-lookahead": "crowdzoo.policies.mpc_policy",
+    "mpc-plan": "crowdzoo.policies.mpc_policy",
     "hicrowd": "crowdzoo.policies.hicrowd",
     "sarl": "crowdzoo.policies.sarl",
     "crowdattn": "crowdzoo.policies.crowdattn",

@@ -106,3 +106,41 @@ class LookaheadMPCPolicy(CarrotMPCPolicy):
 
     name = "mpc-lookahead"
     mpc_defaults = LOOKAHEAD_MPC
+
+
+@register("mpc-plan")
+class PlanMPCPolicy(LookaheadMPCPolicy):
+    """`mpc-lookahead` aimed at the space-time planner's follow point (`crowdzoo.control.planner`) instead of the
+    carrot: where a collision-free path over the next 3 s of constant-velocity predictions is in 1 s, replanned at
+    every control step (the carrot where the goal is that close, or no collision-free position is left). The
+    "plan" prior of HiCrowd (``--prior plan``) is the same planner with its default 2 s follow time, held for a
+    decision; recomputed at every step, 1 s did better (`PlannerConfig.follow_time`).
+
+    The planner's constants were chosen on ETH-UCY *train* episodes, offline (success rate, `mpc-lookahead` first):
+
+    * 300 ETH episodes: 0.953 -> 0.993 (horizon 2.5 s: 0.977; clearance 0.6 m with growth 0.05 m/s: 0.96; follow
+      time 1.5 s: 0.97, 2 s: 0.967); 300 HOTEL episodes: 0.98 -> 0.987;
+    * 400 evenly spaced episodes of all five scenes: 0.975 -> 0.978 (horizon 2 s: 0.965, 4 s: 0.978; clearance
+      0.6 m: 0.97, 0.75 m: 0.975; growth 0: 0.973, 0.2 m/s: 0.968; follow time 0.6 s: 0.953, 2 s: 0.968), and
+      0.95 -> 0.955 on another 400; 200 time-disjoint ones (`--heldout time`'s slice): 0.96 -> 0.965;
+    * online, 400 episodes: 0.985 for both; synthetic, 200 episodes: 0.985 -> 1.0 online, 0.975 -> 1.0 offline.
+
+    Held for a HiCrowd decision (a zero residual on the "plan" prior, against the same on the carrot): ETH 0.95 ->
+    0.977 with a 2 s follow time (1 s: 0.97 with FF 0.12, the robot stopping at each point; 1.5 s: 0.963), HOTEL
+    0.98 -> 0.983, 400 episodes 0.963 -> 0.973, the 200 time-disjoint ones 0.955 for both, online 0.985 -> 0.99."""
+
+    name = "mpc-plan"
+    planner_defaults = {"follow_time": 1.0}
+    """`PlannerConfig` fields of this baseline that differ from the defaults."""
+
+    def __init__(self, config: Config = DEFAULT, planner=None, **mpc_options):
+        from crowdzoo.control.planner import PlannerConfig, SpaceTimePlanner
+
+        super().__init__(config, **mpc_options)
+        cfg = planner if planner is not None else PlannerConfig(**self.planner_defaults)
+        self.planner = SpaceTimePlanner(cfg, config.robot, config.world)
+
+    def follow_point(self, obs: np.ndarray, parts) -> np.ndarray:
+        from crowdzoo.policies.hicrowd import plan_prior_point
+
+        return plan_prior_point(obs, self.planner, self.config.world.observation_radius)
