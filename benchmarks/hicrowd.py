@@ -7,6 +7,7 @@ This script times, with one torch thread:
 
 * a follow point: `HiCrowdPolicy.follow_points` for one env (the default actor of `crowdzoo train hicrowd`, one (1, D) forward),
   and per env in a batch of 16 (row by row, see `crowdzoo.policies.hicrowd`);
+* a follow point of the same actor on the "plan" prior (`--prior plan`: the space-time planner, then the forward);
 * an MPC action: `HiCrowdPolicy.act` between decisions (the MPC alone), one env, on synthetic test scenes
   (K = 10 observed pedestrians at most);
 * SAC transitions: `crowdzoo train hicrowd --algo sac` on synthetic/online for `--transitions` (default 2000,
@@ -86,9 +87,19 @@ def main(argv=None) -> None:
 
     mpc1 = _median_ms(mpc_only, reps)
     observed = int(obs1[0, -K:].sum())
+
+    # the same actor on the "plan" prior: the space-time planner runs first, once per follow point
+    from crowdzoo.control.planner import PlannerConfig
+    from crowdzoo.policies.hicrowd import PLAN_FEATURES
+
+    plan_spec = {**spec, "obs_dim": spec["obs_dim"] + PLAN_FEATURES, "prior": "plan",
+                 "planner": PlannerConfig().to_dict()}
+    plan_pol = HiCrowdPolicy(actor=build_actor(plan_spec), actor_spec=plan_spec)
+    fp1_plan = _median_ms(lambda: plan_pol.follow_points(obs1), reps)
     print("HiCrowd policy (one torch thread)")
     print(f"  follow point, 1 env            {fp1:8.3f} ms   (paper: {PAPER_MS_PER_FOLLOW_POINT} ms)")
     print(f"  follow point, per env of 16    {fp16:8.3f} ms")
+    print(f"  follow point, plan prior, 1 env {fp1_plan:7.3f} ms   (paper: {PAPER_MS_PER_FOLLOW_POINT} ms)")
     print(f"  MPC action, 1 env ({observed} observed) {mpc1:8.3f} ms   (paper: {PAPER_S_PER_MPC_ACTION * 1e3:.0f} ms)")
 
     n = 200 if args.quick else args.transitions

@@ -24,7 +24,8 @@ LABELS = {"hicrowd": "hicrowd (default SAC checkpoint)", "hicrowd-nearest": "hic
           "hicrowd-anchor": "hicrowd (SAC, nearest-pedestrian MPC, carrot prior + anchor)",
           "hicrowd-margin": "hicrowd (SAC, margin-cost MPC, carrot prior + anchor)",
           "hicrowd-lookahead": "hicrowd (SAC, margin cost + lookahead MPC, carrot prior + anchor, usual held-out)",
-          "hicrowd-lookahead-time": "hicrowd (the same, `--heldout time`)"}
+          "hicrowd-lookahead-time": "hicrowd (the same, `--heldout time`)",
+          "hicrowd-plan": "hicrowd (SAC, margin cost + lookahead MPC, space-time plan prior + anchor)"}
 
 
 def _row(name: str, m: dict) -> str:
@@ -61,6 +62,16 @@ def _prior(opts: dict) -> str:
         return ("residual on the carrot prior (`prior: carrot`): follow point = 5 m · tanh(net(obs) + atanh(p/5)), p "
                 "towards the goal at its distance clipped to [1, 4] m; the untrained actor aims the MPC 1 m ahead "
                 "near the goal, so that it drives through the goal instead of hovering outside its radius")
+    if opts.get("prior") == "plan":
+        from crowdzoo.control.planner import PlannerConfig
+
+        c = PlannerConfig()
+        return ("residual on the space-time plan prior (`prior: plan`): follow point = 5 m · tanh(net(obs) + "
+                f"atanh(p/5)), p where `SpaceTimePlanner` (`crowdzoo/control/planner.py`: {c.horizon:g} s ahead in "
+                f"{c.step:g} s steps on {c.cell * 100:g} cm cells, clearance {c.clearance:g} m + {c.growth:g} m/s · t "
+                f"from each observed pedestrian's constant-velocity prediction) has the robot after {c.follow_time:g} s, "
+                "the carrot where the goal is closer than that or no position stays clear; the observation carries p "
+                "in two more entries, and the deployed policy computes it itself once per decision")
     return "the network's output clipped to the ±5 m square (`prior: none`): it starts from no knowledge of the goal"
 
 

@@ -30,12 +30,63 @@ import numpy as np
 from gymnasium import spaces
 
 from crowdzoo.control.mpc import SamplingMPC
+from crowdzoo.control.planner import PLANNED, PlannerConfig, SpaceTimePlanner
 from crowdzoo.core.observation import split_observation
 from crowdzoo.envs.vector import CrowdVectorEnv
 from crowdzoo.humans import SETTINGS  # re-exported: HiCrowd's settings -> the pedestrians' human_policy
 
 REWARD_TERMS = ("reward_goal", "reward_dist", "reward_follow")
 """Per-decision reward terms reported in `infos` (unweighted, each summed over the decision's control steps)."""
+
+# Follow-point priors: where an untrained HiCrowd actor aims (`crowdzoo.policies.hicrowd.prior_offset`)
+
+PRIOR_REACH = 0.8
+"""The goal prior's point lies at most this fraction of the follow-point bound from the robot (4 m of 5 m)."""
+CARROT_DISTANCE = 1.0
+"""The "carrot" prior's point lies at least this far (m) from the robot, towards the goal (crowdzoo's choice).
+
+The MPC's J_follow is a minimum over the horizon, so with the goal itself as the follow point a plan that passes
+0.4 m from the goal costs only 0.4 more than one that reaches it, less than J_safe of a pedestrian near the goal:
+the `mpc` baseline hovers just outside the 0.3 m goal radius (35 % of `mpc-nearest`'s ETH-UCY online timeouts
+came within 0.6 m of the goal). A point 1 m ahead makes the plan drive through the goal. Aiming `mpc-nearest`
+there lifts its SR from 0.628 to 0.716 on ETH-UCY online, 0.628 to 0.688 offline and 0.85 to 0.92 on
+synthetic online (first 200 test episodes); 2 m did no better than 1 m."""
+PLAN_FEATURES = 2
+"""Observation entries that the "plan" prior appends (`with_plan`): its follow point (m, robot frame)."""
+
+
+def goal_prior_point(obs, bound: float, min_distance: float = 0.0):
+    """The goal prior's follow point (B, 2) (m, robot frame) of observations (B, D), a torch tensor or a numpy
+    array: towards the goal, at the goal's distance clipped to [min_distance, PRIOR_REACH · bound]. With the
+    default min_distance 0 that is the goal itself, or the point PRIOR_REACH · bound towards it when the goal is
+    farther ("goal"); `CARROT_DISTANCE` gives the "carrot" prior."""
+    g = obs[:, 4:6]
+    reach = PRIOR_REACH * float(bound)
+    lo = min(float(min_distance), reach)
+    if isinstance(obs, np.ndarray):
+        n = np.linalg.norm(g, axis=1, keepdims=True)
+        return g * (np.clip(n, lo, reach) / np.maximum(n, 1e-9))
+    n = g.norm(dim=-1, keepdim=True)
+    return g * (n.clamp(lo, reach) / n.clamp_min(1e-9))
+
+
+def plan_prior_point(obs: np.ndarray, planner, bound: float) -> np.ndarray:
+    """The "plan" prior's follow point (B, 2) (m, robot frame) of robot observations (B, 6 + 5K): the space-time
+    planner's point (`crowdzoo.control.planner.SpaceTimePlanner`) where it planned one, and the carrot
+    (`goal_prior_point` with `CARROT_DISTANCE`) where the goal is reached within its follow time or no
+    collision-free position was left."""
+    obs = np.asarray(obs, np.float64)
+    parts = split_observation(obs)
+    points, status = planner.plan(parts.goal, parts.humans[..., 0:2], parts.humans[..., 2:4], parts.mask)
+    carrot = goal_prior_point(obs, bound, CARROT_DISTANCE)
+    return np.where((status == PLANNED)[:, None], points, carrot)
+
+
+def with_plan(obs: np.ndarray, planner, bound: float) -> np.ndarray:
+    """Robot observations (B, 6 + 5K) with the "plan" prior's point appended, (B, 6 + 5K + `PLAN_FEATURES`)
+    float32: what an actor with the "plan" prior takes (the decision env's observations with a planner)."""
+    obs = np.asarray(obs)
+    return np.concatenate([obs.astype(np.float32), plan_prior_point(obs, planner, bound).astype(np.float32)], axis=1)
 
 
 def _heading(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -97,7 +148,7 @@ class HiCrowdDecisionEnv(CrowdVectorEnv):
 
     With ``planner`` (a `crowdzoo.control.planner.PlannerConfig`: the "plan" prior of
     `crowdzoo.policies.hicrowd`), each observation also carries that prior's follow point (2 more entries, m,
-    robot frame; `crowdzoo.policies.hicrowd.with_plan`), computed at each decision: Box(6 + 5K + 2).
+    robot frame; `with_plan`), computed at each decision: Box(6 + 5K + 2).
 
     ## Rewards
     Summed over the decision's control steps k (HiCrowd Sec. III-C; the public HiCrowd code kept only the last)::
@@ -155,9 +206,6 @@ class HiCrowdDecisionEnv(CrowdVectorEnv):
         self.planner = None
         """The `SpaceTimePlanner` whose follow point each observation carries (the "plan" prior), or None."""
         if planner is not None:
-            from crowdzoo.control.planner import PlannerConfig, SpaceTimePlanner
-            from crowdzoo.policies.hicrowd import PLAN_FEATURES
-
             if not isinstance(planner, PlannerConfig):
                 raise TypeError(f"planner must be a PlannerConfig, got {type(planner).__name__}")
             self.planner = SpaceTimePlanner(planner, cfg.robot, cfg.world)
@@ -170,8 +218,6 @@ class HiCrowdDecisionEnv(CrowdVectorEnv):
         """What the env returns for robot observations `obs`: themselves, or with the plan prior's point appended."""
         if self.planner is None:
             return obs
-        from crowdzoo.policies.hicrowd import with_plan
-
         return with_plan(obs, self.planner, self.follow_bound)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):

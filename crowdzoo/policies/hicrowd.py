@@ -29,65 +29,19 @@ import numpy as np
 
 from crowdzoo.config import DEFAULT, Config
 from crowdzoo.control.mpc import SamplingMPC
-from crowdzoo.core.observation import observation_dim, split_observation
-from crowdzoo.envs.hicrowd import SETTINGS, held_follow_point, hold_follow_point, mpc_control
+from crowdzoo.core.observation import observation_dim
+from crowdzoo.envs.hicrowd import (  # noqa: F401  (the follow-point priors are part of this module's API)
+    CARROT_DISTANCE, PLAN_FEATURES, PRIOR_REACH, SETTINGS, goal_prior_point, held_follow_point, hold_follow_point,
+    mpc_control, plan_prior_point, with_plan,
+)
 from crowdzoo.policies.base import register
 
 CHECKPOINT_KIND = "hicrowd"
 ACTIVATIONS = ("relu", "elu", "tanh")
 OUTPUTS = ("tanh", "clip")
 PRIORS = ("none", "goal", "carrot", "plan")
-PRIOR_REACH = 0.8
-"""The goal prior's point lies at most this fraction of the follow-point bound from the robot (4 m of 5 m)."""
-CARROT_DISTANCE = 1.0
-"""The "carrot" prior's point lies at least this far (m) from the robot, towards the goal (crowdzoo's choice).
-
-The MPC's J_follow is a minimum over the horizon, so with the goal itself as the follow point a plan that passes
-0.4 m from the goal costs only 0.4 more than one that reaches it, less than J_safe of a pedestrian near the goal:
-the `mpc` baseline hovers just outside the 0.3 m goal radius (35 % of `mpc-nearest`'s ETH-UCY online timeouts
-came within 0.6 m of the goal). A point 1 m ahead makes the plan drive through the goal. Aiming `mpc-nearest`
-there lifts its SR from 0.628 to 0.716 on ETH-UCY online, 0.628 to 0.688 offline and 0.85 to 0.92 on
-synthetic online (first 200 test episodes); 2 m did no better than 1 m."""
 PRIOR_MIN_DISTANCE = {"goal": 0.0, "carrot": CARROT_DISTANCE}
 """The goal priors' `goal_prior_point` min_distance (m)."""
-PLAN_FEATURES = 2
-"""Observation entries that the "plan" prior appends (`with_plan`): its follow point (m, robot frame)."""
-
-
-def goal_prior_point(obs, bound: float, min_distance: float = 0.0):
-    """The goal prior's follow point (B, 2) (m, robot frame) of observations (B, D), a torch tensor or a numpy
-    array: towards the goal, at the goal's distance clipped to [min_distance, PRIOR_REACH · bound]. With the
-    default min_distance 0 that is the goal itself, or the point PRIOR_REACH · bound towards it when the goal is
-    farther ("goal"); `CARROT_DISTANCE` gives the "carrot" prior."""
-    g = obs[:, 4:6]
-    reach = PRIOR_REACH * float(bound)
-    lo = min(float(min_distance), reach)
-    if isinstance(obs, np.ndarray):
-        n = np.linalg.norm(g, axis=1, keepdims=True)
-        return g * (np.clip(n, lo, reach) / np.maximum(n, 1e-9))
-    n = g.norm(dim=-1, keepdim=True)
-    return g * (n.clamp(lo, reach) / n.clamp_min(1e-9))
-
-
-def plan_prior_point(obs: np.ndarray, planner, bound: float) -> np.ndarray:
-    """The "plan" prior's follow point (B, 2) (m, robot frame) of robot observations (B, 6 + 5K): the space-time
-    planner's point (`crowdzoo.control.planner.SpaceTimePlanner`) where it planned one, and the carrot
-    (`goal_prior_point` with `CARROT_DISTANCE`) where the goal is reached within its follow time or no
-    collision-free position was left."""
-    from crowdzoo.control.planner import PLANNED
-
-    obs = np.asarray(obs, np.float64)
-    parts = split_observation(obs)
-    points, status = planner.plan(parts.goal, parts.humans[..., 0:2], parts.humans[..., 2:4], parts.mask)
-    carrot = goal_prior_point(obs, bound, CARROT_DISTANCE)
-    return np.where((status == PLANNED)[:, None], points, carrot)
-
-
-def with_plan(obs: np.ndarray, planner, bound: float) -> np.ndarray:
-    """Robot observations (B, 6 + 5K) with the "plan" prior's point appended, (B, 6 + 5K + `PLAN_FEATURES`)
-    float32: what an actor with the "plan" prior takes (the decision env's observations with a planner)."""
-    obs = np.asarray(obs)
-    return np.concatenate([obs.astype(np.float32), plan_prior_point(obs, planner, bound).astype(np.float32)], axis=1)
 
 
 def prior_point(obs, spec: dict):
