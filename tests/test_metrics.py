@@ -48,7 +48,7 @@ def test_policies_registered():
         make_policy("teleport")
 
 
-@pytest.mark.parametrize("name", ["orca", "mpc"])
+@pytest.mark.parametrize("name", ["orca", "mpc", "mpc-plan"])
 def test_evaluation_independent_of_batch_size(name):
     eps = get_episodes("synthetic", "test")[:6]
     one = evaluate(make_policy(name), eps, human_policy="orca", num_envs=1)
