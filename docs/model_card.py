@@ -25,7 +25,8 @@ LABELS = {"hicrowd": "hicrowd (default SAC checkpoint)", "hicrowd-nearest": "hic
           "hicrowd-margin": "hicrowd (SAC, margin-cost MPC, carrot prior + anchor)",
           "hicrowd-lookahead": "hicrowd (SAC, margin cost + lookahead MPC, carrot prior + anchor, usual held-out)",
           "hicrowd-lookahead-time": "hicrowd (the same, `--heldout time`)",
-          "hicrowd-plan": "hicrowd (SAC, margin cost + lookahead MPC, space-time plan prior + anchor)"}
+          "hicrowd-plan": "hicrowd (SAC, margin cost + lookahead MPC, space-time plan prior + anchor)",
+          "hicrowd-plan-time": "hicrowd (SAC, lookahead MPC, plan prior + anchor, `--heldout time`)"}
 
 
 def _row(name: str, m: dict) -> str:

@@ -14,7 +14,7 @@ HERE = Path(__file__).parent / "results"
 ORDER = ["hicrowd", "mpc", "crowdattn", "orca", "sarl", "straight", "hicrowd-ppo", "hicrowd-nearest",
          "hicrowd-ppo-nearest", "mpc-nearest", "hicrowd-anchor", "mpc-carrot",
          "hicrowd-margin", "mpc-margin", "hicrowd-lookahead", "hicrowd-lookahead-time", "mpc-lookahead",
-         "hicrowd-plan", "mpc-plan"]
+         "hicrowd-plan", "hicrowd-plan-time", "mpc-plan"]
 NAMES = {"hicrowd": "HiCrowd (crowdzoo)", "mpc": "MPC", "crowdattn": "CrowdAttn", "orca": "ORCA", "sarl": "SARL",
          "straight": "Straight (floor)", "hicrowd-nearest": "HiCrowd, nearest-pedestrian MPC",
          "mpc-nearest": "MPC, nearest pedestrian (public code's J_safe)", "hicrowd-ppo": "HiCrowd, PPO",
@@ -27,6 +27,7 @@ NAMES = {"hicrowd": "HiCrowd (crowdzoo)", "mpc": "MPC", "crowdattn": "CrowdAttn"
          "hicrowd-lookahead-time": "HiCrowd, the same, time-disjoint held-out (`--heldout time`)",
          "mpc-lookahead": "MPC, margin cost + 2 s lookahead, aimed 1 m ahead (carrot)",
          "hicrowd-plan": "HiCrowd, margin cost + 2 s lookahead MPC, space-time plan prior + anchor",
+         "hicrowd-plan-time": "HiCrowd, the plan-prior run with a time-disjoint held-out (`--heldout time`)",
          "mpc-plan": "MPC, margin cost + 2 s lookahead, aimed along a 3 s space-time plan"}
 PAPER_HICROWD = {("eth_ucy", "online"): (1.00, 19.10, 0.001), ("synthetic", "online"): (1.00, 30.88, 0.000),
                  ("eth_ucy", "offline"): (0.88, 21.82, 0.001), ("synthetic", "offline"): (0.99, 35.21, 0.000)}
