@@ -218,7 +218,6 @@ def main() -> None:
 
     # The space-time planner (`mpc-plan`'s follow point, `crowdzoo.control.planner`), once per control step
     # before that MPC: its time beside the lookahead MPC's solve, goals 3-9 m away (the same scenes, follow x 3).
-    from crowdzoo.control.planner import SpaceTimePlanner
     from crowdzoo.policies.mpc_policy import PlanMPCPolicy
 
     planner = PlanMPCPolicy().planner
@@ -228,7 +227,6 @@ def main() -> None:
         follow, *rest = scenes(rng, B, K)
         return (3.0 * follow, *rest)
 
-    assert isinstance(planner, SpaceTimePlanner)
     c = planner.config
     print(f"\nspace-time planner of mpc-plan ({c.horizon} s in {c.step} s steps, {c.cell} m cells), per call; "
           "the lookahead MPC's solve beside it")

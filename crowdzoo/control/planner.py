@@ -290,8 +290,8 @@ class SpaceTimePlanner:
                 or vel.shape != pos.shape or m.shape != pos.shape[:2]:
             raise ValueError(f"plan needs goal (B, 2), positions and velocities (B, K, 2), mask (B, K); got "
                              f"{goal.shape}, {pos.shape}, {vel.shape}, {m.shape}")
-        for name, a in (("goal", goal), ("positions", pos), ("velocities", vel)):
-            if not np.all(np.isfinite(a[m] if a is not goal else a)):
+        for name, a in (("goal", goal), ("positions", pos[m]), ("velocities", vel[m])):  # padding rows may be junk
+            if not np.all(np.isfinite(a)):
                 raise ValueError(f"plan: {name} contains NaN or inf")
         c = self.config
         points = np.zeros((B, 2))

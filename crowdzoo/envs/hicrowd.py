@@ -278,22 +278,28 @@ class HiCrowdDecisionEnv(CrowdVectorEnv):
             "control_steps": steps, "path_length": path, "min_distance": min_d,
             "speed": w.robot_control[:, 0].copy(), "episode_index": self.episode_index.copy(),
         }
-        obs = self._autoreset(obs, infos, terminated | truncated)
-        self._obs = obs
-        return self._out(obs), reward, terminated, truncated, infos
+        self._obs, out = self._autoreset(obs, infos, terminated | truncated)
+        return out, reward, terminated, truncated, infos
 
-    def _autoreset(self, obs: np.ndarray, infos: dict, done: np.ndarray) -> np.ndarray:
-        """SAME_STEP autoreset of the `done` envs (as `crowdzoo.vector_env`); returns the new observations."""
+    def _autoreset(self, obs: np.ndarray, infos: dict, done: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """SAME_STEP autoreset of the `done` envs (as `crowdzoo.vector_env`); returns the new robot observations and
+        what the env returns for them (`_out`). Only the rows of new episodes are planned again: a row's plan
+        depends on that row alone."""
+        out = self._out(obs)
         ids = np.flatnonzero(done)
         if ids.size == 0:
-            return obs
-        infos["final_obs"] = self._out(obs).copy()
+            return obs, out
+        infos["final_obs"] = out.copy()
         infos["final_info"] = {k: v.copy() for k, v in infos.items() if k != "final_obs"}
         infos["_final_obs"] = done.copy()
         infos["_final_info"] = done.copy()
         self.world.reset(self._draw(ids), ids)
         infos["episode_index"] = self.episode_index.copy()
-        return self.world.observe()[0]
+        obs = self.world.observe()[0]
+        if self.planner is None:
+            return obs, obs
+        out[ids] = self._out(obs[ids])
+        return obs, out
 
 
 def follow_term(obs: np.ndarray, config) -> np.ndarray:

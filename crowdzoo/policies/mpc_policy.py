@@ -141,6 +141,6 @@ class PlanMPCPolicy(LookaheadMPCPolicy):
         self.planner = SpaceTimePlanner(cfg, config.robot, config.world)
 
     def follow_point(self, obs: np.ndarray, parts) -> np.ndarray:
-        from crowdzoo.policies.hicrowd import plan_prior_point
+        from crowdzoo.envs.hicrowd import plan_prior_point
 
         return plan_prior_point(obs, self.planner, self.config.world.observation_radius)

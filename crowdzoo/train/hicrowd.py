@@ -192,8 +192,8 @@ def _planner(o: HiCrowdTrainOptions):
 def _actor_spec(o: HiCrowdTrainOptions, env, output: str, activation: str) -> dict:
     spec = {"obs_dim": int(env.single_observation_space.shape[0]), "hidden": [int(h) for h in o.hidden],
             "activation": activation, "output": output, "bound": float(env.follow_bound), "prior": o.prior}
-    if o.prior == "plan":
-        spec["planner"] = _planner(o).to_dict()
+    if env.planner is not None:  # the planner whose point the observations carry
+        spec["planner"] = env.planner.config.to_dict()
     return spec
 
 
