@@ -20,7 +20,7 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 import numpy as np
 
 import crowdzoo
-from crowdzoo.scenarios.episode import Episode, finite_difference_velocities
+from crowdzoo.core.episode import Episode, finite_difference_velocities
 
 CROWDNAV = {5: 3400.0, 20: 162.0}
 

@@ -90,7 +90,7 @@ def main(argv=None) -> None:
 
     # the same actor on the "plan" prior: the space-time planner runs first, once per follow point
     from crowdzoo.control.planner import PlannerConfig
-    from crowdzoo.policies.hicrowd import PLAN_FEATURES
+    from crowdzoo.control.follow import PLAN_FEATURES
 
     plan_spec = {**spec, "obs_dim": spec["obs_dim"] + PLAN_FEATURES, "prior": "plan",
                  "planner": PlannerConfig().to_dict()}

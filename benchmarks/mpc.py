@@ -198,29 +198,27 @@ def main() -> None:
           f"{ACCEL_LIMITED_ROBOT.max_yaw_accel} rad/s^2), same solver; the paper robot's time beside it")
     versus(limited, solver, "limited", lambda B, K: with_prev(scenes(rng, B, K)), n_single, n_batch)
 
-    # The margin cost (`mpc-margin`, `MARGIN_MPC`): the same candidates, another J_safe per pedestrian.
-    from crowdzoo.policies.mpc_policy import MARGIN_MPC
+    # The margin cost (`mpc-margin`, cost preset "margin"): the same candidates, another J_safe per pedestrian.
+    from crowdzoo.config import MPC_COSTS
 
-    margin = SamplingMPC(**MARGIN_MPC)
+    margin = SamplingMPC(cost=MPC_COSTS["margin"])
     margin.plan(*scenes(rng, 1, 3))
-    print(f"\nmargin cost ({', '.join(f'{k}={v}' for k, v in MARGIN_MPC.items())}), same solver; the paper "
+    print(f"\nmargin cost ({MPC_COSTS['margin']}), same solver; the paper "
           "cost's time beside it")
     versus(margin, solver, "margin", lambda B, K: scenes(rng, B, K), n_single, n_batch)
 
-    # ... and with the 2 s lookahead (`mpc-lookahead`, `LOOKAHEAD_MPC`): one closed-form term more per plan.
-    from crowdzoo.policies.mpc_policy import LOOKAHEAD_MPC
-
-    look = SamplingMPC(**LOOKAHEAD_MPC)
+    # ... and with the 2 s lookahead (`mpc-lookahead`, cost preset "lookahead"): one closed-form term more per plan.
+    look = SamplingMPC(cost=MPC_COSTS["lookahead"])
     look.plan(*scenes(rng, 1, 3))
-    print(f"\nmargin cost with lookahead ({', '.join(f'{k}={v}' for k, v in LOOKAHEAD_MPC.items())}), same solver; "
+    print(f"\nmargin cost with lookahead ({MPC_COSTS['lookahead']}), same solver; "
           "the paper cost's time beside it")
     versus(look, solver, "lookahead", lambda B, K: scenes(rng, B, K), n_single, n_batch)
 
     # The space-time planner (`mpc-plan`'s follow point, `crowdzoo.control.planner`), once per control step
     # before that MPC: its time beside the lookahead MPC's solve, goals 3-9 m away (the same scenes, follow x 3).
-    from crowdzoo.policies.mpc_policy import PlanMPCPolicy
+    from crowdzoo.policies.base import make_policy
 
-    planner = PlanMPCPolicy().planner
+    planner = make_policy("mpc-plan").planner
     planner.plan(*scenes(rng, 1, 3))
 
     def far(B, K):

@@ -8,13 +8,14 @@ Entry points:
     crowdzoo.env(**options)            the AEC form (parallel_to_aec + OrderEnforcingWrapper)
     crowdzoo.raw_env(**options)        the AEC form without the order-enforcing wrapper
     crowdzoo.vector_env(num_envs, **options)   a batched robot-only gymnasium.vector.VectorEnv
+    crowdzoo.make_policy(name, **options)      a robot policy, e.g. make_policy("mpc", follow="plan", cost="margin")
 """
 
 from __future__ import annotations
 
 __version__ = "0.1.0"
 
-__all__ = ["parallel_env", "env", "raw_env", "vector_env", "__version__"]
+__all__ = ["parallel_env", "env", "raw_env", "vector_env", "make_policy", "__version__"]
 
 
 def parallel_env(**options):
@@ -43,3 +44,11 @@ def vector_env(num_envs: int = 8, **options):
     from crowdzoo.envs.vector import CrowdVectorEnv
 
     return CrowdVectorEnv(num_envs=num_envs, **options)
+
+
+def make_policy(name: str, **options):
+    """A robot policy by name; see `crowdzoo.policies.base.POLICIES` (the MPC presets compose where the MPC aims,
+    ``follow``, with its safety cost, ``cost``)."""
+    from crowdzoo.policies.base import make_policy as _make
+
+    return _make(name, **options)

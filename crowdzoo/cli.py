@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from crowdzoo.config import FOLLOW_POINTS
 from crowdzoo.humans import SETTINGS  # --setting -> the pedestrians' human_policy (re-exported)
 
 
@@ -30,6 +31,39 @@ def _add_robot(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", default="paper", choices=sorted(ROBOTS),
                    help="paper: HiCrowd's ideal unicycle; accel-limited: crowdzoo.config.ACCEL_LIMITED_ROBOT "
                         "(0.5 m/s^2, 3 rad/s^2), obeyed by both backends and the MPC")
+
+
+_COST_FLAGS = {"safety": "--safety", "safety_weight": "--safety-weight", "margin": "--margin",
+               "margin_weight": "--margin-weight", "lookahead": "--lookahead", "lookahead_weight": "--lookahead-weight"}
+"""`MPCCost` field -> the flag that overrides it (`_add_cost`)."""
+
+
+def _add_cost(p: argparse.ArgumentParser, who: str) -> None:
+    """--cost NAME (a preset of crowdzoo.config.MPC_COSTS) and one typed flag per `MPCCost` field overriding it."""
+    from crowdzoo.config import MPC_COSTS, SAFETY_TERMS
+
+    p.add_argument("--cost", default=None, choices=sorted(MPC_COSTS),
+                   help=f"{who}the MPC's safety cost: paper (HiCrowd's J_safe), nearest (the public code's), margin, "
+                        "lookahead (crowdzoo.config.MPC_COSTS); the flags below override single fields of it")
+    p.add_argument("--safety", default=None, choices=list(SAFETY_TERMS), help="MPC cost: over all observed "
+                   "pedestrians or the nearest")
+    for dest, metavar, text in (("safety_weight", "W", "weight of exp(d_c - d)"),
+                                ("margin", "M", "distance (m) inside which the margin hinge adds"),
+                                ("margin_weight", "K", "weight of the margin hinge, per m"),
+                                ("lookahead", "S", "seconds past the horizon priced for closest approach"),
+                                ("lookahead_weight", "W", "weight of the lookahead term")):
+        p.add_argument(_COST_FLAGS[dest], type=float, default=None, metavar=metavar, help=f"MPC cost: {text}")
+
+
+def _cost(args, base=None):
+    """The `MPCCost` that --cost and the field flags ask for, or None when none was given. The field flags override
+    --cost, or `base` (a policy's own cost) without it."""
+    from crowdzoo.config import mpc_cost
+
+    overrides = {dest: getattr(args, dest) for dest in _COST_FLAGS if getattr(args, dest, None) is not None}
+    if getattr(args, "cost", None) is None and not overrides:
+        return None
+    return mpc_cost(args.cost if args.cost is not None else base, **overrides)
 
 
 def _config(args):
@@ -89,16 +123,24 @@ def _policy_kwargs(args, *, several: bool = False) -> dict:
     learned policies only; otherwise a checkpoint for a policy without weights is an error."""
     import inspect
 
-    from crowdzoo.policies.base import policy_factory
+    from crowdzoo.policies.base import policy_factory, policy_preset
 
     kw = {}
-    if getattr(args, "robot", "paper") != "paper":
-        try:
-            takes_config = "config" in inspect.signature(policy_factory(args.policy)).parameters
-        except (TypeError, ValueError):
-            takes_config = False
-        if takes_config:  # planners that know the robot plan within its limits; the world enforces them for all
-            kw["config"] = _config(args)
+    try:
+        params = inspect.signature(policy_factory(args.policy)).parameters
+    except (TypeError, ValueError):
+        params = {}
+    if getattr(args, "robot", "paper") != "paper" and "config" in params:
+        kw["config"] = _config(args)  # planners that know the robot plan within its limits; the world enforces them
+    for flag, key, value in (("--follow", "follow", getattr(args, "follow", None)),
+                             ("--cost and its field flags", "cost",
+                              _cost(args, policy_preset(args.policy).get("cost")))):
+        if value is None:
+            continue
+        if key in params:
+            kw[key] = value
+        elif not several:
+            raise ValueError(f"{flag} apply to the MPC policies and hicrowd (cost); {args.policy!r} takes no {key}")
     if getattr(args, "checkpoint", None):
         if args.policy in LEARNED:
             kw["checkpoint"] = args.checkpoint
@@ -199,16 +241,14 @@ TRAINERS = {
 def cmd_train(args) -> int:
     from crowdzoo._optional import import_train_module
 
-    only_hicrowd = [f for f, v in (("--algo", args.algo), ("--lambda-f", args.lambda_f),
-                                   ("--mpc-safety", args.mpc_safety), ("--mpc-safety-weight", args.mpc_safety_weight),
-                                   ("--mpc-margin", args.mpc_margin), ("--mpc-margin-weight", args.mpc_margin_weight),
-                                   ("--mpc-lookahead", args.mpc_lookahead),
-                                   ("--mpc-lookahead-weight", args.mpc_lookahead_weight),
-                                   ("--prior", args.prior),
-                                   ("--prior-anchor", args.prior_anchor)) if v is not None]
+    only_hicrowd = [f for f, v in (("--algo", args.algo), ("--lambda-f", args.lambda_f), ("--prior", args.prior),
+                                   ("--prior-anchor", args.prior_anchor), ("--cost", args.cost),
+                                   *((flag, getattr(args, dest)) for dest, flag in _COST_FLAGS.items()))
+                    if v is not None]
     if args.method != "hicrowd" and only_hicrowd:
         print(f"crowdzoo train {args.method}: {', '.join(only_hicrowd)} only apply to hicrowd", file=sys.stderr)
         return 2
+    args.mpc_cost = _cost(args)
     return int(import_train_module(TRAINERS[args.method], "training").main(args) or 0)
 
 
@@ -242,6 +282,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--json", default=None, help="write metrics and per-episode records here")
     e.add_argument("--num-envs", type=int, default=16, help="episodes run side by side")
     e.add_argument("--checkpoint", default=None, help="policy weights (learned policies)")
+    e.add_argument("--follow", default=None, choices=list(FOLLOW_POINTS),
+                   help="mpc policies: where the MPC aims (goal, carrot 1 m ahead, or the space-time plan's point)")
+    _add_cost(e, "")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=cmd_eval)
 
@@ -278,24 +321,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--heldout", default=None, choices=["spread", "time"],
                    help="the held-out slice: evenly spaced train episodes (default), or (ETH-UCY) the end of each "
                         "recording's train range, with the training episodes that overlap it in time left out")
-    t.add_argument("--mpc-safety", default=None, choices=["all", "nearest"],
-                   help="hicrowd: J_safe of its MPC over all observed pedestrians (the paper, default) or the nearest")
-    t.add_argument("--mpc-safety-weight", type=float, default=None, metavar="W",
-                   help="hicrowd: weight of J_safe's exp(d_c - d) term (default 1, the paper's)")
-    t.add_argument("--mpc-margin", type=float, default=None, metavar="M",
-                   help="hicrowd: distance (m) inside which its MPC adds the margin penalty K*(M - d) (default off)")
-    t.add_argument("--mpc-margin-weight", type=float, default=None, metavar="K",
-                   help="hicrowd: weight of the margin penalty, per m inside the margin (default 0, off)")
-    t.add_argument("--mpc-lookahead", type=float, default=None, metavar="S",
-                   help="hicrowd: seconds past the horizon over which its MPC also prices each pedestrian's closest "
-                        "approach (default 0, off)")
-    t.add_argument("--mpc-lookahead-weight", type=float, default=None, metavar="W",
-                   help="hicrowd: weight of that lookahead term, relative to one horizon step (default 1)")
     t.add_argument("--prior", default=None, choices=["goal", "carrot", "plan", "none"],
                    help="hicrowd SAC: the actor learns a residual on aiming at the goal (default), on aiming 1 m "
                         "ahead towards it (carrot), on the space-time planner's point (plan), or from scratch (none)")
     t.add_argument("--prior-anchor", type=float, default=None, metavar="W",
                    help="hicrowd SAC: weight (per m^2) of an L2 pull of the follow point towards the prior's (default 0)")
+    _add_cost(t, "hicrowd: ")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=cmd_train)
 

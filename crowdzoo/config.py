@@ -132,6 +132,87 @@ class MPCConfig(_Config):
     """MPC control steps run for each high-level follow-point decision. HiCrowd: 10."""
 
 
+FOLLOW_POINTS = ("goal", "carrot", "plan")
+"""Where an MPC aims (`crowdzoo.control.follow.follow_point`): the goal (the paper's `mpc` baseline), the carrot
+1 m ahead towards it, or the space-time planner's point."""
+
+SAFETY_TERMS = ("all", "nearest")
+"""`MPCCost.safety`: J_safe sums over every observed pedestrian (the paper's equation) or takes the nearest (the
+public HiCrowd code)."""
+
+
+@dataclass(frozen=True)
+class MPCCost(_Config):
+    """The safety part of the sampling MPC's cost (`crowdzoo.control.mpc`, module docstring, gives the equations).
+
+    Per pedestrian and horizon step the MPC pays w_s · exp(d_c − d) + w_m · max(0, m − d), summed over the observed
+    pedestrians (``safety="all"``) or for the nearest only; with ``lookahead`` T > 0 each plan is also charged, as
+    one more discounted step, for every pedestrian's closest approach over the T s after the horizon. The defaults
+    are the paper's J_safe; `MPC_COSTS` names the presets, and `mpc_cost` resolves a name with field overrides.
+    """
+
+    safety: str = "all"
+    """"all" (HiCrowd's equation: Σ_i over observed pedestrians) or "nearest" (the public HiCrowd code's max_i)."""
+    safety_weight: float = 1.0
+    """w_s of the exp(d_c − d) term. HiCrowd: 1."""
+    margin: float = 0.0
+    """m (m): distance inside which the hinge w_m · (m − d) adds (0: off, the paper's cost)."""
+    margin_weight: float = 0.0
+    """w_m: weight of the margin hinge, per m inside the margin (0: off)."""
+    lookahead: float = 0.0
+    """T (s): seconds past the horizon over which each pedestrian's closest approach is priced (0: off)."""
+    lookahead_weight: float = 1.0
+    """w_T: weight of the lookahead term, relative to one horizon step."""
+
+    def __post_init__(self) -> None:
+        if self.safety not in SAFETY_TERMS:
+            raise ValueError(f"unknown safety {self.safety!r}; valid values are {list(SAFETY_TERMS)}")
+        for name in ("safety_weight", "margin", "margin_weight", "lookahead", "lookahead_weight"):
+            val = getattr(self, name)
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not (math.isfinite(val) and val >= 0.0):
+                raise ValueError(f"MPCCost.{name} must be finite and ≥ 0, got {val!r}")
+
+    @property
+    def preset(self) -> str | None:
+        """The name of the `MPC_COSTS` preset equal to this cost, or None for an unnamed one."""
+        return next((k for k, v in MPC_COSTS.items() if v == self), None)
+
+    def to_record(self) -> dict[str, Any]:
+        """{"preset": name or None, **fields}: how checkpoints and results record a cost."""
+        return {"preset": self.preset, **self.to_dict()}
+
+
+MPC_COSTS: dict[str, MPCCost] = {
+    "paper": MPCCost(),
+    "nearest": MPCCost(safety="nearest"),
+    "margin": MPCCost(safety="nearest", safety_weight=0.1, margin=0.6, margin_weight=20.0),
+    "lookahead": MPCCost(safety="nearest", safety_weight=0.1, margin=0.65, margin_weight=20.0, lookahead=2.0),
+}
+"""Named MPC costs. ``paper``: HiCrowd's J_safe over all observed pedestrians. ``nearest``: the public HiCrowd
+code's term, the nearest pedestrian only. ``margin``: a weak repulsion plus a steep hinge inside 0.6 m of the nearest
+pedestrian. ``lookahead``: the margin cost (0.65 m) plus a 2 s closest-approach lookahead. The margin and lookahead
+values were chosen on ETH-UCY train episodes (`docs/experiments.md`, "MPC costs")."""
+
+
+def mpc_cost(cost: "str | MPCCost | dict | None" = None, **overrides: Any) -> MPCCost:
+    """An `MPCCost` from a preset name (a key of `MPC_COSTS`), an `MPCCost`, a recorded dict (`to_record`, or the
+    bare fields older checkpoints hold) or None (the paper's), with `overrides` replacing single fields."""
+    if cost is None:
+        base = MPC_COSTS["paper"]
+    elif isinstance(cost, MPCCost):
+        base = cost
+    elif isinstance(cost, str):
+        if cost not in MPC_COSTS:
+            raise ValueError(f"unknown MPC cost {cost!r}; valid costs are {sorted(MPC_COSTS)}")
+        base = MPC_COSTS[cost]
+    elif isinstance(cost, dict):
+        d = {k: v for k, v in cost.items() if k != "preset"}
+        base = MPCCost.make(**d)
+    else:
+        raise TypeError(f"cost must be a preset name, an MPCCost or a dict, got {type(cost).__name__}")
+    return base.replace(**overrides) if overrides else base
+
+
 @dataclass(frozen=True)
 class GroupingConfig(_Config):
     """DBSCAN grouping of pedestrians and the crowd-following score (HiCrowd Sec. III-C)."""

@@ -12,7 +12,7 @@ import pytest
 from crowdzoo.config import DEFAULT
 from crowdzoo.scenarios import eth_ucy as E
 from crowdzoo.scenarios.data_dir import DatasetNotFoundError, find_eth_ucy_dir
-from crowdzoo.scenarios.episode import straight_line_time_limit
+from crowdzoo.core.episode import straight_line_time_limit
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
 

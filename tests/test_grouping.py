@@ -1,4 +1,4 @@
-"""DBSCAN crowd grouping and the crowd-following score of HiCrowd (crowdzoo.policies.grouping)."""
+"""DBSCAN crowd grouping and the crowd-following score of HiCrowd (crowdzoo.control.grouping)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from crowdzoo.config import DEFAULT
-from crowdzoo.policies.grouping import (
+from crowdzoo.control.grouping import (
     follow_reward,
     follow_reward_batch,
     follow_scores,

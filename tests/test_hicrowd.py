@@ -10,14 +10,13 @@ torch = pytest.importorskip("torch")
 from crowdzoo.config import DEFAULT  # noqa: E402
 from crowdzoo.control.mpc import SamplingMPC  # noqa: E402
 from crowdzoo.core.observation import observation_dim, split_observation  # noqa: E402
-from crowdzoo.envs.hicrowd import (  # noqa: E402
-    REWARD_TERMS, follow_term, held_follow_point, hold_follow_point, make_hicrowd_env, mpc_control,
-)
+from crowdzoo.control.follow import follow_term, held_follow_point, hold_follow_point, mpc_control  # noqa: E402
+from crowdzoo.envs.hicrowd import REWARD_TERMS, make_hicrowd_env  # noqa: E402
 from crowdzoo.envs.options import EnvOptions  # noqa: E402
 from crowdzoo.policies.hicrowd import HiCrowdPolicy, actor_follow_points, actor_state, build_actor  # noqa: E402
 from crowdzoo.scenarios import get_episodes  # noqa: E402
-from crowdzoo.scenarios.episode import Episode  # noqa: E402
-from crowdzoo.train.common import save_checkpoint  # noqa: E402
+from crowdzoo.core.episode import Episode  # noqa: E402
+from crowdzoo.checkpoint import save_checkpoint  # noqa: E402
 
 STEPS = DEFAULT.mpc.steps_per_decision
 R_OBS = DEFAULT.world.observation_radius
@@ -349,7 +348,7 @@ def test_follow_term_pays_seconds_of_following_a_compatible_flow():
 # ------------------------------------------------------------------------------------------------ the plan prior
 def _plan_actor(seed=0, zero=False):
     from crowdzoo.control.planner import PlannerConfig
-    from crowdzoo.policies.hicrowd import PLAN_FEATURES
+    from crowdzoo.control.follow import PLAN_FEATURES
 
     torch.manual_seed(seed)
     spec = {"obs_dim": observation_dim(DEFAULT.world.max_humans_observed) + PLAN_FEATURES, "hidden": [16],
@@ -368,7 +367,7 @@ def test_plan_prior_observations_carry_the_planners_point():
     final_obs); the point is the planner's where it planned one, the carrot elsewhere, and the env's own MPC inputs
     are unchanged."""
     from crowdzoo.control.planner import PLANNED, PlannerConfig, SpaceTimePlanner
-    from crowdzoo.policies.hicrowd import CARROT_DISTANCE, goal_prior_point, plan_prior_point
+    from crowdzoo.control.follow import CARROT_DISTANCE, goal_prior_point, plan_prior_point
 
     eps = [crowd_episode(), track_episode([[3.0, 0.0]], [[-0.5, 0.0]], limit=1.5)]  # the second ends at 1.5 s
     plain = make_hicrowd_env(2, setting="offline", episodes=eps)
@@ -404,7 +403,7 @@ def test_untrained_plan_prior_actor_aims_at_the_plan_and_deploys_as_trained(tmp_
     """A zero residual aims exactly (to float32) at the prior's point; the deployable policy appends that point
     itself, so it drives the world as the decision env does, and it checkpoints with its planner."""
     from crowdzoo.control.planner import SpaceTimePlanner
-    from crowdzoo.policies.hicrowd import plan_prior_point
+    from crowdzoo.control.follow import plan_prior_point
 
     net, spec = _plan_actor(zero=True)
     pol = HiCrowdPolicy(actor=net, actor_spec=spec)

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from crowdzoo.config import MPC_COSTS
 from crowdzoo.eval.metrics import EpisodeRecord, aggregate, format_table
 from crowdzoo.eval.runner import evaluate
 from crowdzoo.policies.base import make_policy, policy_names
@@ -96,14 +97,12 @@ def test_mpc_carrot_aims_past_a_near_goal_and_at_a_middle_one():
 
 
 def test_mpc_lookahead_is_caught_from_behind_less_often_on_eth(eth_ucy_dir):
-    """`mpc-lookahead` is `mpc-margin` with m = 0.65 and the 2 s lookahead (`LOOKAHEAD_MPC`). On the 100 offline ETH
+    """`mpc-lookahead` is `mpc-margin` with m = 0.65 and the 2 s lookahead (cost preset "lookahead"). On the 100 offline ETH
     test episodes, where replayed pedestrians walk faster than the robot and never give way, it collides less
     often than `mpc-margin` and succeeds more often."""
-    from crowdzoo.policies.mpc_policy import LOOKAHEAD_MPC
-
     policy = make_policy("mpc-lookahead")
     assert (policy.mpc.margin, policy.mpc.lookahead, policy.mpc.lookahead_weight) == (0.65, 2.0, 1.0)
-    assert {k: getattr(policy.mpc, k) for k in LOOKAHEAD_MPC} == LOOKAHEAD_MPC
+    assert policy.cost == MPC_COSTS["lookahead"] and policy.follow == "carrot"
     eps = [e for e in get_episodes("eth_ucy", "test", data_dir=str(eth_ucy_dir)) if e.scene == "eth"]
     assert len(eps) == 100
     look = evaluate(policy, eps, human_policy="replay", num_envs=16).metrics
@@ -123,13 +122,11 @@ def test_mpc_plan_waits_for_gaps_in_eths_streams(eth_ucy_dir):
     assert plan["CR"] < look["CR"] - 0.04 and plan["SR"] > look["SR"], (plan, look)
 
 def test_mpc_margin_is_mpc_carrot_with_the_margin_cost_and_crosses_faster():
-    """`mpc-margin` plans with `MARGIN_MPC`; on synthetic test episodes (online) it reaches the goal at least as
+    """`mpc-margin` plans with the "margin" cost; on synthetic test episodes (online) it reaches the goal at least as
     often as `mpc-carrot`, the paper's soft cost with the same follow point, and clearly sooner."""
-    from crowdzoo.policies.mpc_policy import MARGIN_MPC
-
     policy = make_policy("mpc-margin")
     assert (policy.mpc.safety, policy.mpc.safety_weight, policy.mpc.margin, policy.mpc.margin_weight) == (
-        MARGIN_MPC["safety"], MARGIN_MPC["safety_weight"], MARGIN_MPC["margin"], MARGIN_MPC["margin_weight"])
+        "nearest", 0.1, 0.6, 20.0)
     eps = get_episodes("synthetic", "test")[:24]
     margin = evaluate(policy, eps, human_policy="orca", num_envs=8).metrics
     carrot = evaluate(make_policy("mpc-carrot"), eps, human_policy="orca", num_envs=8).metrics

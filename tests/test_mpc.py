@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from crowdzoo.config import DEFAULT, RobotConfig
+from crowdzoo.config import DEFAULT, MPC_COSTS, MPCCost, RobotConfig
 from crowdzoo.control.mpc import SamplingMPC, hicrowd_arc_grid, unicycle_rollout, unicycle_step
 
 MPC = DEFAULT.mpc
@@ -397,7 +397,7 @@ def test_input_validation(mpc):
 
 
 def test_nearest_safety_counts_only_the_closest_pedestrian():
-    near = SamplingMPC(safety="nearest")
+    near = SamplingMPC(cost=MPCCost(safety="nearest"))
     full = SamplingMPC()
     ctrl = np.zeros((1, 1, DEFAULT.mpc.horizon, 2))  # stand still
     follow = np.array([[3.0, 0.0]])
@@ -417,7 +417,7 @@ def test_nearest_safety_counts_only_the_closest_pedestrian():
         cb, _, _ = b.plan(follow, hp, hv, mask)
         assert ja[0] <= a.evaluate(cb[:, None], follow, hp, hv, mask)[0, 0] + 1e-12
     with pytest.raises(ValueError, match="valid values"):
-        SamplingMPC(safety="closest")
+        SamplingMPC(cost=MPCCost(safety="closest"))
 
 
 
@@ -427,7 +427,7 @@ def test_margin_cost_is_the_documented_term_and_off_by_default():
     rng = np.random.default_rng(5)
     follow, hp, hv, mask = random_scene(rng, 4, 8)
     paper = SamplingMPC()
-    same = SamplingMPC(safety_weight=1.0, margin=0.0, margin_weight=0.0)
+    same = SamplingMPC(cost=MPCCost(safety_weight=1.0, margin=0.0, margin_weight=0.0))
     for a, b in zip(paper.plan(follow, hp, hv, mask), same.plan(follow, hp, hv, mask)):
         assert np.array_equal(a, b)
     ctrl = np.zeros((1, 1, H, 2))  # stand still: every distance is known
@@ -439,29 +439,29 @@ def test_margin_cost_is_the_documented_term_and_off_by_default():
     d_c = MPC.collision_distance
     for w_s, m, w_m in ((0.1, 0.6, 20.0), (0.5, 1.0, 3.0), (0.0, 0.6, 20.0), (1.0, 0.7, 0.0)):
         term = w_s * np.exp(d_c - dist) + w_m * np.maximum(0.0, m - dist)
-        got = SamplingMPC(safety_weight=w_s, margin=m, margin_weight=w_m).evaluate(ctrl, f, p, v0, m3)[0, 0]
+        got = SamplingMPC(cost=MPCCost(safety_weight=w_s, margin=m, margin_weight=w_m)).evaluate(ctrl, f, p, v0, m3)[0, 0]
         assert got == pytest.approx(3.0 + beta.sum() * term.sum(), rel=1e-12)
-        near = SamplingMPC(safety="nearest", safety_weight=w_s, margin=m, margin_weight=w_m)
+        near = SamplingMPC(cost=MPCCost(safety="nearest", safety_weight=w_s, margin=m, margin_weight=w_m))
         assert near.evaluate(ctrl, f, p, v0, m3)[0, 0] == pytest.approx(3.0 + beta.sum() * term.max(), rel=1e-12)
     for bad in ({"safety_weight": -0.1}, {"margin": -1.0}, {"margin_weight": math.nan}):
         with pytest.raises(ValueError, match=next(iter(bad))):
-            SamplingMPC(**bad)
+            MPCCost(**bad)
 
 
 def test_margin_cost_passes_a_bystander_the_paper_cost_keeps_away_from():
     """A pedestrian standing 0.9 m beside the robot's straight line: the paper's J_safe (nearest pedestrian)
-    swerves half a metre away; with the margin cost (`MARGIN_MPC`) the robot keeps close to its line."""
-    from crowdzoo.policies.mpc_policy import MARGIN_MPC
+    swerves half a metre away; with the margin cost (preset "margin") the robot keeps close to its line."""
+    MARGIN_MPC = MPC_COSTS["margin"]
 
     f = np.array([[4.0, 0.0]])
     hp, hv, mask = np.array([[[0.8, 0.9]]]), np.zeros((1, 1, 2)), np.ones((1, 1), bool)
-    paper = SamplingMPC(safety="nearest").plan(f, hp, hv, mask)[1][0]
-    margin = SamplingMPC(**MARGIN_MPC).plan(f, hp, hv, mask)[1][0]
+    paper = SamplingMPC(cost=MPCCost(safety="nearest")).plan(f, hp, hv, mask)[1][0]
+    margin = SamplingMPC(cost=MARGIN_MPC).plan(f, hp, hv, mask)[1][0]
     assert margin[-1, 0] > 0.95 and abs(margin[-1, 1]) < 0.15  # ~1 m ahead in the horizon, 0.1 m off the line
     assert abs(paper[-1, 1]) > 0.3
     # and inside the margin it still refuses contact: a pedestrian right on the line is passed, not touched
     hp = np.array([[[0.7, 0.0]]])
-    path = SamplingMPC(**MARGIN_MPC).plan(f, hp, hv, mask)[1][0]
+    path = SamplingMPC(cost=MARGIN_MPC).plan(f, hp, hv, mask)[1][0]
     assert np.min(np.linalg.norm(path[1:, :2] - hp[0, 0], axis=1)) > MPC.collision_distance
 
 def ref_lookahead(seq, hp, hv, mask, T, term, dt=DT, n=20001):
@@ -481,8 +481,8 @@ def test_lookahead_term_is_the_documented_closest_approach_and_off_by_default():
     rng = np.random.default_rng(8)
     follow, hp, hv, mask = random_scene(rng, 3, 6)
     base = dict(safety_weight=0.1, margin=0.65, margin_weight=20.0)
-    off = SamplingMPC(**base, lookahead=0.0)
-    for a, b in zip(SamplingMPC(**base).plan(follow, hp, hv, mask), off.plan(follow, hp, hv, mask)):
+    off = SamplingMPC(cost=MPCCost(**base, lookahead=0.0))
+    for a, b in zip(SamplingMPC(cost=MPCCost(**base)).plan(follow, hp, hv, mask), off.plan(follow, hp, hv, mask)):
         assert np.array_equal(a, b)
     seqs = np.stack([rng.uniform(0, 1, (3, 4, H)), rng.uniform(-3.14, 3.14, (3, 4, H))], axis=-1)
     d_c = MPC.collision_distance
@@ -492,38 +492,38 @@ def test_lookahead_term_is_the_documented_closest_approach_and_off_by_default():
 
     for T, w_T, nearest in ((2.0, 1.0, False), (1.0, 3.0, True)):
         opts = {**base, "safety": "nearest" if nearest else "all"}
-        plain = SamplingMPC(**opts).evaluate(seqs, follow, hp, hv, mask)
-        got = SamplingMPC(**opts, lookahead=T, lookahead_weight=w_T).evaluate(seqs, follow, hp, hv, mask)
+        plain = SamplingMPC(cost=MPCCost(**opts)).evaluate(seqs, follow, hp, hv, mask)
+        got = SamplingMPC(cost=MPCCost(**opts, lookahead=T, lookahead_weight=w_T)).evaluate(seqs, follow, hp, hv, mask)
         for b in range(3):
             for c in range(4):
                 terms = ref_lookahead(seqs[b, c], hp[b], hv[b], mask[b], T, g)
                 extra = w_T * MPC.beta**H * (terms.max() if nearest else terms.sum())
                 assert got[b, c] - plain[b, c] == pytest.approx(extra, rel=1e-6, abs=1e-9)
-        ctrl, _, cost = SamplingMPC(**opts, lookahead=T, lookahead_weight=w_T).plan(follow, hp, hv, mask)
-        again = SamplingMPC(**opts, lookahead=T, lookahead_weight=w_T).evaluate(ctrl[:, None], follow, hp, hv, mask)
+        ctrl, _, cost = SamplingMPC(cost=MPCCost(**opts, lookahead=T, lookahead_weight=w_T)).plan(follow, hp, hv, mask)
+        again = SamplingMPC(cost=MPCCost(**opts, lookahead=T, lookahead_weight=w_T)).evaluate(ctrl[:, None], follow, hp, hv, mask)
         assert np.array_equal(cost, again[:, 0])  # the reported cost is the plan's, lookahead included
     for bad in ({"lookahead": -1.0}, {"lookahead_weight": math.inf}):
         with pytest.raises(ValueError, match=next(iter(bad))):
-            SamplingMPC(**bad)
+            MPCCost(**bad)
 
 
 def test_lookahead_steps_aside_from_a_faster_pedestrian_behind():
     """A pedestrian 1.1 m behind the robot walks its way at 1.4 m/s. Without the lookahead the best plan runs
-    straight ahead (still 0.75 m apart after the 1 s horizon) and is caught 0.8 s later; with `LOOKAHEAD_MPC` it
+    straight ahead (still 0.75 m apart after the 1 s horizon) and is caught 0.8 s later; with the "lookahead" cost it
     veers out of the pedestrian's path."""
-    from crowdzoo.policies.mpc_policy import LOOKAHEAD_MPC
+    LOOKAHEAD_MPC = MPC_COSTS["lookahead"]
 
     f, prev = np.array([[1.0, 0.0]]), np.array([[1.0, 0.0]])
     hp, hv, mask = np.array([[[-1.1, 0.0]]]), np.array([[[1.4, 0.0]]]), np.ones((1, 1), bool)
-    no_look = {k: v for k, v in LOOKAHEAD_MPC.items() if k != "lookahead"}
-    runs = [SamplingMPC(**o).plan(f, hp, hv, mask, prev) for o in (no_look, LOOKAHEAD_MPC)]
+    no_look = LOOKAHEAD_MPC.replace(lookahead=0.0)
+    runs = [SamplingMPC(cost=o).plan(f, hp, hv, mask, prev) for o in (no_look, LOOKAHEAD_MPC)]
 
     def closest_after(ctrl):
-        return ref_lookahead(ctrl, hp[0], hv[0], mask[0], LOOKAHEAD_MPC["lookahead"], lambda d: d)[0]
+        return ref_lookahead(ctrl, hp[0], hv[0], mask[0], LOOKAHEAD_MPC.lookahead, lambda d: d)[0]
 
     (c0, p0, _), (c1, p1, _) = runs
     assert abs(p0[0, -1, 1]) < 0.05 and closest_after(c0[0]) < 0.1  # straight on, then caught
-    assert abs(p1[0, -1, 1]) > 0.2 and closest_after(c1[0]) > LOOKAHEAD_MPC["margin"]
+    assert abs(p1[0, -1, 1]) > 0.2 and closest_after(c1[0]) > LOOKAHEAD_MPC.margin
 
 
 # --------------------------------------------------------------------------------------------- acceleration limits

@@ -15,7 +15,7 @@ from pettingzoo.test import api_test, parallel_api_test
 
 import crowdzoo
 from crowdzoo.config import DEFAULT
-from crowdzoo.scenarios.episode import Episode, finite_difference_velocities
+from crowdzoo.core.episode import Episode, finite_difference_velocities
 
 try:
     from crowdzoo.mujoco.scene import import_mujoco

@@ -12,7 +12,7 @@ from crowdzoo.eval.reachability import offline_reachability, reachability_summar
 from crowdzoo.eval.runner import evaluate
 from crowdzoo.policies.base import make_policy
 from crowdzoo.scenarios import get_episodes
-from crowdzoo.scenarios.episode import Episode
+from crowdzoo.core.episode import Episode
 
 DT = DEFAULT.world.dt
 V = DEFAULT.robot.v_max

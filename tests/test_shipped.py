@@ -35,8 +35,10 @@ def test_shipped_hicrowd_acts_within_the_unicycle_limits(path):
     from crowdzoo.scenarios import get_episodes
 
     policy = HiCrowdPolicy(checkpoint=path)
-    for key, value in (policy.meta.get("mpc_options") or {}).items():  # the MPC it was trained over
+    for key, value in (policy.meta.get("mpc_options") or {}).items():  # the MPC it was trained over (old key)
         assert getattr(policy.mpc, key) == value, key
+    if "mpc_cost" in policy.meta:
+        assert policy.cost.to_record() == policy.meta["mpc_cost"]
     venv = CrowdVectorEnv(2, episodes=get_episodes("synthetic", "test")[:2])
     obs, _ = venv.reset(seed=0)
     for _ in range(12):

@@ -15,7 +15,7 @@ from crowdzoo.config import DEFAULT  # noqa: E402
 from crowdzoo.envs.hicrowd import make_hicrowd_env  # noqa: E402
 from crowdzoo.policies.hicrowd import (  # noqa: E402
     CARROT_DISTANCE, PRIOR_MIN_DISTANCE, HiCrowdPolicy, actor_follow_points, goal_prior_point)
-from crowdzoo.scenarios.episode import Episode  # noqa: E402
+from crowdzoo.core.episode import Episode  # noqa: E402
 from crowdzoo.train import common  # noqa: E402
 from crowdzoo.train.hicrowd import (  # noqa: E402
     HiCrowdTrainOptions, _actor_spec, _planner, make_sac, ppo_actor, ppo_config, sac_actor, train,
@@ -215,15 +215,14 @@ def test_cli_train_runs(tmp_path, capsys):
     from crowdzoo.cli import main
 
     rc = main(["train", "hicrowd", "--algo", "sac", "--transitions", "24", "--num-envs", "2", "--eval-episodes",
-               "1", "--out", str(tmp_path / "cli"), "--quiet", "--setting", "offline", "--mpc-safety", "nearest",
-               "--prior", "carrot", "--mpc-safety-weight", "0.1", "--mpc-margin", "0.6", "--mpc-margin-weight", "20",
-               "--mpc-lookahead", "2", "--mpc-lookahead-weight", "1.5"])
+               "1", "--out", str(tmp_path / "cli"), "--quiet", "--setting", "offline", "--cost", "margin",
+               "--prior", "carrot", "--lookahead", "2", "--lookahead-weight", "1.5"])
     assert rc == 0
     assert (tmp_path / "cli" / "policy.pt").is_file()
     assert "policies/hicrowd/synthetic_offline.pt" in capsys.readouterr().out
     pol = HiCrowdPolicy(checkpoint=tmp_path / "cli" / "policy.pt")  # the checkpoint carries its MPC and prior
-    assert pol.meta["mpc_options"] == {"safety": "nearest", "safety_weight": 0.1, "margin": 0.6, "margin_weight": 20.0,
-                                       "lookahead": 2.0, "lookahead_weight": 1.5}
+    assert pol.meta["mpc_cost"] == {"preset": None, "safety": "nearest", "safety_weight": 0.1, "margin": 0.6,
+                                    "margin_weight": 20.0, "lookahead": 2.0, "lookahead_weight": 1.5}
     assert (pol.mpc.safety, pol.mpc.safety_weight, pol.mpc.margin, pol.mpc.margin_weight) == ("nearest", 0.1, 0.6, 20.0)
     assert (pol.mpc.lookahead, pol.mpc.lookahead_weight) == (2.0, 1.5)
     assert pol.meta["actor_spec"]["prior"] == "carrot"
@@ -234,12 +233,12 @@ def test_cli_train_runs(tmp_path, capsys):
     assert "only apply to hicrowd" in capsys.readouterr().err
     assert main(["train", "sarl", "--prior-anchor", "1", "--out", str(tmp_path / "x")]) == 2
     assert "--prior-anchor" in capsys.readouterr().err
-    assert main(["train", "crowdattn", "--mpc-margin", "0.6", "--out", str(tmp_path / "x")]) == 2
-    assert "--mpc-margin" in capsys.readouterr().err
-    assert main(["train", "hicrowd", "--mpc-margin", "-1", "--transitions", "8", "--out", str(tmp_path / "m")]) != 0
+    assert main(["train", "crowdattn", "--margin", "0.6", "--out", str(tmp_path / "x")]) == 2
+    assert "--margin" in capsys.readouterr().err
+    assert main(["train", "hicrowd", "--margin", "-1", "--transitions", "8", "--out", str(tmp_path / "m")]) != 0
     assert "margin must be finite and ≥ 0" in capsys.readouterr().err
-    assert main(["train", "sarl", "--mpc-lookahead", "2", "--out", str(tmp_path / "x")]) == 2
-    assert "--mpc-lookahead" in capsys.readouterr().err
+    assert main(["train", "sarl", "--cost", "lookahead", "--out", str(tmp_path / "x")]) == 2
+    assert "--cost" in capsys.readouterr().err
 
 
 

@@ -12,7 +12,7 @@ from crowdzoo.core.observation import ROBOT_DIM, observation_dim, split_observat
 from crowdzoo.core.robot import clip_control, holonomic_to_unicycle, unicycle_step
 from crowdzoo.core.world import World
 from crowdzoo.humans import make_behaviour
-from crowdzoo.scenarios.episode import Episode
+from crowdzoo.core.episode import Episode
 from crowdzoo.scenarios.synthetic import SyntheticEpisodes
 
 

@@ -29,8 +29,8 @@ pedestrian's term to::
     w_s · exp(d_c − d) + w_m · max(0, m − d)
 
 a weak repulsion plus a steep hinge inside m (> d_c, so it bites before contact). With w_s = 1 and w_m = 0 it
-is the paper's term, bit for bit (w_s folds into the exponent as d_c + ln w_s). `crowdzoo.policies.mpc_policy`
-holds the tuned values (`MARGIN_MPC`) and why.
+is the paper's term, bit for bit (w_s folds into the exponent as d_c + ln w_s). The preset ``margin`` of
+`crowdzoo.config.MPC_COSTS` holds the tuned values; `docs/experiments.md` tells how they were chosen.
 
 The lookahead term (crowdzoo's, off by default). H = 10 steps of 0.1 s see 1 s ahead, and a pedestrian faster
 than the robot that comes up from behind is still more than m away after 1 s if the robot runs ahead of it, so
@@ -44,7 +44,7 @@ approach over the T seconds after the horizon, the robot going on straight at it
 pedestrian at constant velocity (closed form: the clamped minimum of a quadratic in s). It counts as one more
 discounted step. A plan that steps out of the pedestrian's way ends with a closest approach far from it; a
 plan that runs ahead ends with the pedestrian closing in. T = 0 leaves the cost as it was, bit for bit.
-`LOOKAHEAD_MPC` holds the tuned values.
+The preset ``lookahead`` of `crowdzoo.config.MPC_COSTS` holds the tuned values.
 
 Solver
 ------
@@ -89,11 +89,8 @@ import math
 import numba
 import numpy as np
 
-from crowdzoo.config import DEFAULT, MPCConfig, RobotConfig
+from crowdzoo.config import DEFAULT, MPC_COSTS, SAFETY_TERMS, MPCConfig, MPCCost, RobotConfig
 from crowdzoo.core.robot import arc, wrap_scalar
-
-SAFETY_TERMS = ("all", "nearest")
-"""`SamplingMPC(safety=...)`: J_safe over every observed pedestrian (the paper) or the nearest one (public code)."""
 
 __all__ = [
     "SAFETY_TERMS",
@@ -596,15 +593,8 @@ class SamplingMPC:
         refine_knots: knots of the piecewise-linear perturbations over the horizon.
         smooth_weight: w_smooth on S = Σ‖u_t − u_{t−1}‖² (incl. the previous control when given). 0 keeps the
             paper's J exactly.
-        safety: "all" sums J_safe's exp(d_c − d) over every observed pedestrian (the paper's equation);
-            "nearest" takes only the nearest pedestrian at each step (the public HiCrowd code).
-        safety_weight: w_s on J_safe's exp(d_c − d) term; 1 is the paper's cost, 0 drops the term.
-        margin: m (m), the distance below which the margin penalty w_m·max(0, m − d) adds to each pedestrian's
-            J_safe term (module docstring); 0 turns it off.
-        margin_weight: w_m (cost per m inside the margin); 0 turns the penalty off.
-        lookahead: T (s), how far past the horizon the lookahead term looks for each pedestrian's closest
-            approach (module docstring); 0 turns it off.
-        lookahead_weight: w_T, the lookahead term's weight relative to one horizon step (β^H).
+        cost: the safety cost (`crowdzoo.config.MPCCost`; the presets are `crowdzoo.config.MPC_COSTS`); the
+            default is the paper's J_safe.
         seed: seed of the fixed perturbation set (drawn once, here).
     """
 
@@ -623,12 +613,7 @@ class SamplingMPC:
         refine_decay: float = 0.5,
         refine_knots: int = 3,
         smooth_weight: float = 0.0,
-        safety: str = "all",
-        safety_weight: float = 1.0,
-        margin: float = 0.0,
-        margin_weight: float = 0.0,
-        lookahead: float = 0.0,
-        lookahead_weight: float = 1.0,
+        cost: MPCCost = MPC_COSTS["paper"],
         seed: int = 0,
     ) -> None:
         if not isinstance(mpc, MPCConfig):
@@ -647,14 +632,14 @@ class SamplingMPC:
             raise ValueError(f"switch_step must lie in (0, {H}), got {switch}")
         if refine_iters < 0 or refine_samples < 0 or refine_knots < 1:
             raise ValueError("refine_iters and refine_samples must be ≥ 0 and refine_knots ≥ 1")
-        if safety not in SAFETY_TERMS:
-            raise ValueError(f"unknown safety {safety!r}; valid values are {list(SAFETY_TERMS)}")
-        weights = (("smooth_weight", smooth_weight), ("safety_weight", safety_weight), ("margin", margin),
-                   ("margin_weight", margin_weight), ("lookahead", lookahead), ("lookahead_weight", lookahead_weight))
-        for name, val in weights:
-            if not (val >= 0.0 and math.isfinite(val)):
-                raise ValueError(f"{name} must be finite and ≥ 0, got {val}")
+        if not isinstance(cost, MPCCost):
+            raise TypeError(f"cost must be an MPCCost (crowdzoo.config.mpc_cost makes one), got {type(cost).__name__}")
+        if not (smooth_weight >= 0.0 and math.isfinite(smooth_weight)):
+            raise ValueError(f"smooth_weight must be finite and ≥ 0, got {smooth_weight}")
         self.mpc = mpc
+        self.cost = cost
+        """The safety cost (`MPCCost`)."""
+        safety, safety_weight = cost.safety, float(cost.safety_weight)
         self.robot = robot
         self.dt = _check_dt(dt)
         self.horizon = H
@@ -662,10 +647,10 @@ class SamplingMPC:
         self.safety = safety
         self._nearest = safety == "nearest"
         self.safety_weight = float(safety_weight)
-        self.margin = float(margin)
-        self.margin_weight = float(margin_weight)
-        self.lookahead = float(lookahead)
-        self.lookahead_weight = float(lookahead_weight)
+        self.margin = float(cost.margin)
+        self.margin_weight = float(cost.margin_weight)
+        self.lookahead = float(cost.lookahead)
+        self.lookahead_weight = float(cost.lookahead_weight)
         # w · exp(d_c − d) = exp(d_c + ln w − d): the weight folds into the exponent (exactly d_c when w = 1)
         self._d_c = float(mpc.collision_distance) + math.log(safety_weight) if safety_weight > 0 else -math.inf
 

@@ -26,7 +26,7 @@ when no cell is left after the first step); callers use their own follow point f
 of `crowdzoo.policies.hicrowd` uses the carrot). A reachable set that empties between the first step and
 ``follow_time`` still gives `PLANNED`, with the point nearest the goal at its last non-empty step.
 
-The defaults were chosen on ETH-UCY *train* episodes (`crowdzoo.policies.mpc_policy.PlanMPCPolicy`). Compiled with
+The defaults were chosen on ETH-UCY *train* episodes (`docs/experiments.md`, "Space-time planner"). Compiled with
 numba, deterministic, each row planned on its own (a batch equals single calls bit for bit).
 """
 
@@ -49,8 +49,8 @@ __all__ = ["ARRIVING", "BLOCKED", "PLANNED", "PlannerConfig", "SpaceTimePlanner"
 
 @dataclass(frozen=True)
 class PlannerConfig(_Config):
-    """`SpaceTimePlanner`'s constants (crowdzoo's). Chosen by a sweep of `mpc-plan` and of a zero-residual HiCrowd
-    with the "plan" prior on ETH-UCY *train* episodes (`crowdzoo.policies.mpc_policy.PlanMPCPolicy`)."""
+    """`SpaceTimePlanner`'s constants (crowdzoo's), chosen on ETH-UCY *train* episodes (`docs/experiments.md`,
+    "Space-time planner")."""
 
     horizon: float = 3.0
     """How far ahead (s) the planner looks. 2 s missed gaps that close later; 4 s did no better than 3 s, and
@@ -61,7 +61,7 @@ class PlannerConfig(_Config):
     """Grid cell (m)."""
     clearance: float = 0.65
     """r(0) (m): the closest a planned position may come to a predicted pedestrian; the MPC margin of
-    `LOOKAHEAD_MPC` (0.65 m > d_c = 0.5 m)."""
+    the ``lookahead`` MPC cost (`crowdzoo.config.MPC_COSTS`; 0.65 m > d_c = 0.5 m)."""
     growth: float = 0.1
     """How fast (m/s) the clearance grows along the plan, r(t) = clearance + growth · t: constant-velocity
     predictions drift with time."""
@@ -84,6 +84,11 @@ class PlannerConfig(_Config):
             raise ValueError(f"PlannerConfig.follow_time ({self.follow_time} s) must not exceed its horizon "
                              f"({self.horizon} s)")
         return self
+
+
+REPLANNED = PlannerConfig(follow_time=1.0)
+"""The planner of a follow point recomputed at every control step (`mpc-plan`, ``follow="plan"`` of
+`crowdzoo.policies.mpc_policy.MPCPolicy`): 1 s ahead, where a point held for a decision wants 2 s."""
 
 
 # --------------------------------------------------------------------------------------------------------------

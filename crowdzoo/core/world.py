@@ -28,7 +28,7 @@ from numba import njit
 from crowdzoo.config import DEFAULT, Config
 from crowdzoo.core.observation import build_observation
 from crowdzoo.core.robot import arc_batch, clip_control, limit_acceleration
-from crowdzoo.scenarios.episode import Episode
+from crowdzoo.core.episode import Episode
 
 
 _NO_CONTACT = np.zeros(0, bool)

@@ -43,7 +43,7 @@ import numpy as np
 from crowdzoo.config import DEFAULT, Config
 from crowdzoo.core.world import HumanBehaviour, World
 from crowdzoo.mujoco import constants as C
-from crowdzoo.scenarios.episode import Episode
+from crowdzoo.core.episode import Episode
 
 __all__ = ["MujocoWorld", "CONTACT_INFO_KEYS"]
 

@@ -7,10 +7,8 @@ import numpy as np
 from crowdzoo.config import DEFAULT, Config
 from crowdzoo.core.observation import split_observation
 from crowdzoo.core.robot import clip_control, holonomic_to_unicycle
-from crowdzoo.policies.base import register
 
 
-@register("straight")
 class StraightPolicy:
     """Drive at the goal, ignoring everybody: the floor every method must beat.
 
@@ -33,7 +31,6 @@ class StraightPolicy:
         return clip_control(control, self.config.robot)
 
 
-@register("orca")
 class OrcaRobotPolicy:
     """The robot as an ORCA agent towards its goal (van den Berg et al., 2011), as in HiCrowd's comparison.
 

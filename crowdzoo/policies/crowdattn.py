@@ -35,7 +35,6 @@ import numpy as np
 from crowdzoo.config import DEFAULT, Config, _Config
 from crowdzoo.core.observation import HUMAN_DIM, ROBOT_DIM
 from crowdzoo.core.robot import holonomic_to_unicycle
-from crowdzoo.policies.base import register
 from crowdzoo.policies.sarl import load_checkpoint, load_state
 
 try:
@@ -239,7 +238,6 @@ def velocity_to_control(velocity: np.ndarray, config: Config = DEFAULT) -> np.nd
     return holonomic_to_unicycle(velocity, np.zeros(len(velocity)), config.world.dt, config.robot)
 
 
-@register("crowdattn")
 class CrowdAttnPolicy:
     """CrowdAttn robot policy (Liu et al., ICRA 2023): deterministic (mean) action of the trained actor.
 

@@ -2,7 +2,7 @@
 
 Every `MPCConfig.steps_per_decision` (10) control steps of an env, the actor maps the robot observation to a
 follow point (deterministic: the mean action); in between, the point is held fixed in the world and the MPC
-tracks it (`crowdzoo.envs.hicrowd.hold_follow_point` / `held_follow_point`, the very functions the training env
+tracks it (`crowdzoo.control.follow.hold_follow_point` / `held_follow_point`, the very functions the training env
 runs). The policy sees only observations, never the world, so it runs as well in the kinematic world as in the
 MuJoCo backend or on a robot.
 
@@ -27,14 +27,12 @@ from pathlib import Path
 
 import numpy as np
 
-from crowdzoo.config import DEFAULT, Config
+from crowdzoo.config import DEFAULT, Config, MPCCost, mpc_cost
+from crowdzoo.control.follow import (CARROT_DISTANCE, PLAN_FEATURES, goal_prior_point, held_follow_point,
+                                     hold_follow_point, mpc_control, with_plan)
 from crowdzoo.control.mpc import SamplingMPC
 from crowdzoo.core.observation import observation_dim
-from crowdzoo.envs.hicrowd import (  # noqa: F401  (the follow-point priors are part of this module's API)
-    CARROT_DISTANCE, PLAN_FEATURES, PRIOR_REACH, SETTINGS, goal_prior_point, held_follow_point, hold_follow_point,
-    mpc_control, plan_prior_point, with_plan,
-)
-from crowdzoo.policies.base import register
+from crowdzoo.humans import SETTINGS
 
 CHECKPOINT_KIND = "hicrowd"
 ACTIVATIONS = ("relu", "elu", "tanh")
@@ -72,6 +70,16 @@ def prior_offset(obs, spec: dict):
     if isinstance(obs, np.ndarray):
         return np.arctanh(p / bound)
     return (p / bound).atanh()
+
+
+def checkpoint_cost(meta: dict) -> MPCCost:
+    """The MPC cost a checkpoint's metadata records: ``"mpc_cost"`` ({"preset", **fields}, `MPCCost.to_record`) or,
+    in checkpoints written before the cost had a type, the `SamplingMPC` keyword arguments ``"mpc_options"``."""
+    recorded = meta.get("mpc_cost", meta.get("mpc_options"))
+    try:
+        return mpc_cost(recorded or None)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"the checkpoint's MPC cost {recorded!r} is invalid: {exc}") from exc
 
 
 def default_checkpoint(dataset: str, setting: str) -> Path:
@@ -165,7 +173,6 @@ def actor_follow_points(net, spec: dict, obs: np.ndarray) -> np.ndarray:
     return out
 
 
-@register("hicrowd")
 class HiCrowdPolicy:
     """HiCrowd's robot policy: learned follow points, tracked by the sampling MPC.
 
@@ -174,14 +181,15 @@ class HiCrowdPolicy:
         dataset, setting: pick the default checkpoint ("synthetic"/"eth_ucy", "online"/"offline").
         config: constants (K, r_obs, the MPC's); must match those the checkpoint was trained with.
         actor, actor_spec: an in-memory actor (from `build_actor`) instead of a checkpoint (used in training).
-        mpc_options: passed to `SamplingMPC`; default: those recorded in the checkpoint.
+        cost: the MPC's safety cost (an `MPCCost` or a preset name of `crowdzoo.config.MPC_COSTS`); default: the
+            one recorded in the checkpoint (the paper's for an in-memory actor).
     """
 
     name = "hicrowd"
 
     def __init__(self, checkpoint=None, dataset: str = "synthetic", setting: str = "online", *,
                  config: Config = DEFAULT, actor=None, actor_spec: dict | None = None,
-                 mpc_options: dict | None = None):
+                 cost: MPCCost | str | None = None):
         if setting not in SETTINGS:
             raise ValueError(f"unknown setting {setting!r}; valid settings are {sorted(SETTINGS)}")
         self.config = config
@@ -192,7 +200,7 @@ class HiCrowdPolicy:
             self.spec = check_actor_spec(actor_spec)
             self.actor = actor
         else:
-            from crowdzoo.train.common import load_checkpoint
+            from crowdzoo.checkpoint import load_checkpoint
 
             path = Path(checkpoint) if checkpoint is not None else default_checkpoint(dataset, setting)
             hint = train_command(dataset, setting) if checkpoint is None else None
@@ -206,8 +214,8 @@ class HiCrowdPolicy:
             except ValueError as exc:
                 raise ValueError(f"checkpoint {path}: {exc}") from exc
             self.checkpoint = path
-            if mpc_options is None:
-                mpc_options = self.meta.get("mpc_options") or {}
+            if cost is None:
+                cost = checkpoint_cost(self.meta)
         K = config.world.max_humans_observed
         self.obs_dim = observation_dim(K)
         """Length of the robot observations `act` takes."""
@@ -222,7 +230,9 @@ class HiCrowdPolicy:
         if self.spec["obs_dim"] != self.obs_dim + extra:
             raise ValueError(f"the actor takes observations of length {self.spec['obs_dim']}, but K = {K} gives "
                              f"{self.obs_dim + extra}; use the config it was trained with")
-        self.mpc = SamplingMPC(config.mpc, config.robot, config.world.dt, **(mpc_options or {}))
+        self.cost = mpc_cost(cost)
+        """The MPC's safety cost (`MPCCost`)."""
+        self.mpc = SamplingMPC(config.mpc, config.robot, config.world.dt, cost=self.cost)
         self.period = int(config.mpc.steps_per_decision)
         self._count = np.zeros(0, np.int64)
         self._anchor = np.zeros((0, 2))

@@ -35,7 +35,6 @@ from crowdzoo.config import DEFAULT, Config, _Config
 from crowdzoo.core.observation import HUMAN_DIM, ROBOT_DIM
 from crowdzoo.core.robot import SMALL_HALF_TURN
 from crowdzoo.humans import SETTINGS
-from crowdzoo.policies.base import register
 
 try:
     import torch
@@ -303,7 +302,7 @@ def default_checkpoint(method: str, dataset: str, setting: str) -> Path:
 
 def save_checkpoint(path: str | Path, method: str, state_dict: dict, meta: dict) -> Path:
     """Write `state_dict` and `meta` as a crowdzoo checkpoint of kind `method` (atomic; parents created)."""
-    from crowdzoo.train.common import save_checkpoint as _save
+    from crowdzoo.checkpoint import save_checkpoint as _save
 
     return _save(path, dict(state_dict), meta, kind=method)
 
@@ -314,7 +313,7 @@ def load_checkpoint(path: str | Path | None, method: str, dataset: str, setting:
     Missing file: FileNotFoundError naming it and the train command. Corrupt, foreign or another method's file:
     ValueError naming it.
     """
-    from crowdzoo.train.common import load_checkpoint as _load
+    from crowdzoo.checkpoint import load_checkpoint as _load
 
     if dataset not in DATASETS:
         raise ValueError(f"dataset must be one of {list(DATASETS)}, got {dataset!r}")
@@ -338,7 +337,6 @@ def load_state(model: "nn.Module", state_dict: dict, path: Path, method: str) ->
 # The policy
 
 
-@register("sarl")
 class SARLPolicy:
     """SARL robot policy: greedy one-step lookahead on a trained value network (Chen et al., ICRA 2019).
 

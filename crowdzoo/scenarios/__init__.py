@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from crowdzoo.scenarios.episode import Episode
+from crowdzoo.core.episode import Episode
 
 DATASETS = ("synthetic", "eth_ucy")
 """Valid values of the option `dataset`."""

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from crowdzoo.config import DEFAULT, Config
-from crowdzoo.scenarios.episode import Episode, straight_line_time_limit
+from crowdzoo.core.episode import Episode, straight_line_time_limit
 
 SPLITS = {"train": (0, 3000), "test": (1, 500)}
 """split -> (split id used in the seed, number of episodes)."""

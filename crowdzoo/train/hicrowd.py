@@ -3,9 +3,9 @@
     crowdzoo train hicrowd --algo sac|ppo --dataset synthetic|eth_ucy --setting offline|online
         [--lambda-f X] [--transitions N] [--seed S] [--num-envs B] [--out DIR] [--eval-episodes E]
         [--heldout spread|time]
-        [--mpc-safety all|nearest] [--mpc-safety-weight W] [--mpc-margin M] [--mpc-margin-weight K]
-        [--mpc-lookahead S] [--mpc-lookahead-weight W]
-        [--prior goal|carrot|plan|none]
+        [--prior goal|carrot|plan|none] [--cost paper|nearest|margin|lookahead]
+        [--safety all|nearest] [--safety-weight W] [--margin M] [--margin-weight K] [--lookahead S]
+        [--lookahead-weight W]
 
 A transition is one high-level decision (`crowdzoo.envs.hicrowd.HiCrowdDecisionEnv`: a follow point, then 10
 MPC control steps). SAC uses HiCrowd's settings (`SACConfig`: γ 0.99, batch 256, learning rates 3e-4 actor,
@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from crowdzoo.config import DEFAULT, Config
+from crowdzoo.config import DEFAULT, MPC_COSTS, Config, MPCCost, mpc_cost
 from crowdzoo.envs.hicrowd import SETTINGS, make_hicrowd_env
 from crowdzoo.policies.hicrowd import CHECKPOINT_KIND, actor_follow_points, actor_state, build_actor
 from crowdzoo.train import common
@@ -117,8 +117,8 @@ class HiCrowdTrainOptions:
     are untouched). 0 is plain SAC. A residual policy needs it where the prior is already good: without it the
     actor's first updates, against critics fitted on random follow points, fall far below its prior (ETH-UCY
     online, carrot prior: held-out success 0.68 -> 0.35-0.48 over the first 10k transitions)."""
-    mpc_options: dict = field(default_factory=dict)
-    """Passed to `SamplingMPC` in training, and recorded in the checkpoint for deployment."""
+    cost: MPCCost = MPC_COSTS["paper"]
+    """The MPC's safety cost in training (`crowdzoo.config.MPCCost`), recorded in the checkpoint for deployment."""
     torch_threads: int = 1
 
     def resolved(self) -> "HiCrowdTrainOptions":
@@ -174,7 +174,7 @@ def _envs(o: HiCrowdTrainOptions):
 
     episodes = get_episodes(o.dataset, "train", data_dir=o.data_dir, config=o.config)
     train_eps, held_out = common.split_heldout(episodes, o.eval_episodes, o.heldout)
-    kw = dict(setting=o.setting, mpc_options=o.mpc_options, config=o.config, backend=o.backend,
+    kw = dict(setting=o.setting, cost=o.cost, config=o.config, backend=o.backend,
               max_humans_observed=o.config.world.max_humans_observed, planner=_planner(o))
     env = make_hicrowd_env(o.num_envs, episodes=train_eps, **kw)
     return env, make_hicrowd_env(len(held_out), episodes=held_out, **kw), train_eps
@@ -204,7 +204,7 @@ def _meta(o: HiCrowdTrainOptions, spec: dict, transitions: int, wall: float) -> 
         "method": "hicrowd", "algo": o.algo, "dataset": o.dataset, "setting": o.setting,
         "lambda_follow": float(o.lambda_follow), "transitions": int(transitions), "seed": int(o.seed),
         "num_envs": int(o.num_envs), "wall_time_s": float(wall), "actor_spec": spec,
-        "prior": o.prior, "mpc_options": dict(o.mpc_options), "max_humans_observed": int(o.config.world.max_humans_observed),
+        "prior": o.prior, "mpc_cost": o.cost.to_record(), "max_humans_observed": int(o.config.world.max_humans_observed),
         "crowdzoo_version": __version__,
     }
 
@@ -557,13 +557,8 @@ def options_from_args(args) -> HiCrowdTrainOptions:
         o.prior = args.prior
     if getattr(args, "prior_anchor", None) is not None:
         o.prior_anchor = float(args.prior_anchor)
-    if getattr(args, "mpc_safety", None) not in (None, "all"):
-        o.mpc_options = {**o.mpc_options, "safety": args.mpc_safety}
-    for flag, key in (("mpc_safety_weight", "safety_weight"), ("mpc_margin", "margin"),
-                      ("mpc_margin_weight", "margin_weight"), ("mpc_lookahead", "lookahead"),
-                      ("mpc_lookahead_weight", "lookahead_weight")):
-        if getattr(args, flag, None) is not None:
-            o.mpc_options = {**o.mpc_options, key: float(getattr(args, flag))}
+    if getattr(args, "mpc_cost", None) is not None:  # the CLI resolves --cost and its field flags to an MPCCost
+        o.cost = mpc_cost(args.mpc_cost)
     return o
 
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from crowdzoo.config import DEFAULT, Config
 from crowdzoo.scenarios.data_dir import find_eth_ucy_dir
-from crowdzoo.scenarios.episode import Episode
+from crowdzoo.core.episode import Episode
 from crowdzoo.scenarios.eth_ucy.manifest import SPLITS, ManifestMismatchError, _check_entry, _check_scene, load_manifest
 from crowdzoo.scenarios.eth_ucy.reading import SCENES
 from crowdzoo.scenarios.eth_ucy.recording import Recording, load_scene

@@ -15,7 +15,7 @@ import numpy as np
 
 from crowdzoo.config import DEFAULT, Config
 from crowdzoo.scenarios.data_dir import find_eth_ucy_dir
-from crowdzoo.scenarios.episode import straight_line_time_limit
+from crowdzoo.core.episode import straight_line_time_limit
 from crowdzoo.scenarios.eth_ucy.reading import _ANNOTATION_STEP_S, SCENES
 from crowdzoo.scenarios.eth_ucy.recording import Recording, load_scene
 

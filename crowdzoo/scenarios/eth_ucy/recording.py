@@ -17,7 +17,7 @@ import numpy as np
 
 from crowdzoo.config import DEFAULT
 from crowdzoo.scenarios.data_dir import DatasetNotFoundError, find_eth_ucy_dir
-from crowdzoo.scenarios.episode import finite_difference_velocities
+from crowdzoo.core.episode import finite_difference_velocities
 from crowdzoo.scenarios.eth_ucy.reading import SCENES, TrackTable, _Source, _sources, read_tracks
 
 CACHE_ENV_VAR = "CROWDZOO_CACHE"
