@@ -53,8 +53,8 @@ class PlannerConfig(_Config):
     "Space-time planner")."""
 
     horizon: float = 3.0
-    """How far ahead (s) the planner looks. 2 s missed gaps that close later; 4 s did no better than 3 s, and
-    pedestrians walking at 1.4 m/s cross r_obs = 5 m in about 3.5 s, so farther ones are not yet observed."""
+    """How far ahead (s) the planner looks: pedestrians walking at 1.4 m/s cross r_obs = 5 m in about 3.5 s, so
+    a longer look sees no one new."""
     step: float = 0.2
     """Planning step (s): the robot moves up to v_max · step (2 cells) per step."""
     cell: float = 0.1
@@ -67,9 +67,8 @@ class PlannerConfig(_Config):
     predictions drift with time."""
     follow_time: float = 2.0
     """The plan's position this far ahead (s) is the follow point. HiCrowd holds a follow point for a decision
-    (1 s): at 1 s the robot reaches the point and stops there until the next decision (offline ETH train
-    episodes: FF 0.12); 2 s keeps it moving along the plan. Replanned at every control step (`mpc-plan`), 1 s
-    does better."""
+    (1 s), and a point 1 s ahead would be reached and waited at; 2 s keeps the robot moving along the plan. A
+    point recomputed at every control step uses `REPLANNED` (1 s)."""
 
     def check(self) -> "PlannerConfig":
         for name in ("horizon", "step", "cell", "follow_time"):

@@ -67,7 +67,7 @@ class HiCrowdDecisionEnv(CrowdVectorEnv):
     decision, r_dist is the progress in metres (≤ 1) and r_follow the seconds spent following a compatible
     flow (≤ 1), so λ_d = λ_f = 1 weighs them equally, as the paper intends. Summing raw scores instead (up to
     10 per decision), or paying for flows that lead away from the goal, makes trailing a crowd worth more than
-    arriving to a γ = 0.99 learner; with those, λ_f ≥ 1 drove the held-out success rate to 0 in our ablation.
+    arriving to a γ = 0.99 learner (`docs/experiments.md`, "Reward scale").
 
     ## Starting State
     As `crowdzoo.vector_env`: `reset(seed=s)` gives env i its own episode generator,
