@@ -1,4 +1,4 @@
-"""The `crowdzoo` command line: eval, render, train, rollout, data."""
+"""The `crowdzoo` command line: eval, render, figure, train, data (and rollout, an alias of eval)."""
 
 from __future__ import annotations
 
@@ -77,6 +77,9 @@ def cmd_eval(args) -> int:
     from crowdzoo.eval.runner import evaluate
     from crowdzoo.policies.base import make_policy
 
+    _check_video_args(args)
+    if args.episodes is not None and args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
     episodes = _episodes(args)
     n = len(episodes) if args.episodes is None else min(args.episodes, len(episodes))
     subset = episodes[:n] if isinstance(episodes[:n], list) else [episodes[i] for i in range(n)]
@@ -102,7 +105,39 @@ def cmd_eval(args) -> int:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(out, indent=1, allow_nan=True))
         print(f"wrote {args.json}")
+    if getattr(args, "video", None) is not None:
+        _write_episode_video(args, subset[0])
     return 0
+
+
+def _check_video_args(args) -> None:
+    """Refuse a bad --video / --size / --fps before anything runs."""
+    from crowdzoo.viz.video import VIDEO_FORMATS
+
+    if getattr(args, "video", None) is None:
+        return
+    if Path(args.video).suffix.lower() not in VIDEO_FORMATS:
+        raise ValueError(f"--video {args.video!r}: the file must end in one of {list(VIDEO_FORMATS)}")
+    if args.size is not None and min(args.size) < 8:
+        raise ValueError(f"--size must be two integers >= 8 (width, height), got {list(args.size)}")
+    if not args.fps > 0:
+        raise ValueError(f"--fps must be positive, got {args.fps}")
+
+
+def _write_episode_video(args, episode) -> None:
+    """`crowdzoo eval --video`: `episode` once more in a single env through the same loop, every step drawn (MuJoCo's
+    offscreen frames on the MuJoCo backend, crowdzoo's 2-D frames on the kinematic one)."""
+    from crowdzoo.eval.recorders import video_recorder
+    from crowdzoo.eval.runner import evaluate
+    from crowdzoo.policies.base import make_policy
+    from crowdzoo.viz.video import write_video
+
+    video = video_recorder(args.backend, camera=args.camera, size=args.size)
+    evaluate(make_policy(args.policy, **_policy_kwargs(args)), [episode], human_policy=SETTINGS[args.setting],
+             backend=args.backend, config=_config(args), num_envs=1, recorders=[video], progress=not args.quiet,
+             desc=f"video {args.policy}")
+    write_video(video.frames, args.video, fps=args.fps)
+    print(f"wrote {args.video}: {episode.name}, {len(video.frames)} frames, {video.outcome} ({args.backend})")
 
 
 def _manifest_meta(dataset: str) -> dict:
@@ -153,44 +188,47 @@ def _policy_kwargs(args, *, several: bool = False) -> dict:
     return kw
 
 
-def cmd_render(args) -> int:
-    import numpy as np
+def _test_episode(args):
+    """Test episode number `args.episode` of `args.dataset`."""
+    episodes = _episodes(args)
+    if not 0 <= args.episode < len(episodes):
+        raise ValueError(f"episode index {args.episode} out of range [0, {len(episodes)})")
+    return episodes[args.episode]
 
-    import crowdzoo
+
+def cmd_render(args) -> int:
+    from crowdzoo.eval.recorders import Frames
+    from crowdzoo.eval.runner import evaluate
     from crowdzoo.policies.base import make_policy
     from crowdzoo.viz.video import write_video
 
-    env = crowdzoo.parallel_env(dataset=args.dataset, human_policy=SETTINGS[args.setting], split="test",
-                                data_dir=args.data_dir, render_mode="rgb_array", backend=args.backend,
-                                config=_config(args))
-    policy = make_policy(args.policy, **_policy_kwargs(args))
-    obs, _ = env.reset(options={"episode": args.episode})
-    policy.reset(np.arange(1))
-    frames = [env.render()]
-    info = {}
-    while env.agents:
-        a = policy.act(obs["robot_0"][None])[0]
-        obs, _, _, _, infos = env.step({"robot_0": a})
-        info = infos.get("robot_0", info)
-        frames.append(env.render())
     out = Path(args.out or f"{args.dataset}_{args.setting}_{args.policy}_{args.episode:04d}.gif")
-    write_video(frames, out, fps=args.fps)
-    outcome = "collision" if info.get("collision") else ("success" if info.get("goal") else "timeout")
-    print(f"wrote {out}: {len(frames)} frames, {outcome}")
+    _check_video_args(argparse.Namespace(video=str(out), size=None, fps=args.fps))
+    episode = _test_episode(args)
+    frames = Frames()
+    evaluate(make_policy(args.policy, **_policy_kwargs(args)), [episode], human_policy=SETTINGS[args.setting],
+             backend=args.backend, config=_config(args), num_envs=1, recorders=[frames], progress=not args.quiet,
+             desc=f"render {args.policy}")
+    write_video(frames.frames, out, fps=args.fps)
+    print(f"wrote {out}: {len(frames.frames)} frames, {frames.outcome}")
     return 0
 
 
 def cmd_figure(args) -> int:
+    from crowdzoo.eval.recorders import EpisodeRuns
+    from crowdzoo.eval.runner import evaluate
     from crowdzoo.policies.base import make_policy
-    from crowdzoo.viz.compare import comparison_figure, run_episode
+    from crowdzoo.viz.compare import comparison_figure
 
-    episode = _episodes(args)[args.episode]
+    episode = _test_episode(args)
     runs = {}
     for name in args.policies.split(","):
         args.policy = name
-        runs[_DISPLAY.get(name, name)] = run_episode(make_policy(name, **_policy_kwargs(args, several=True)), episode,
-                                                     human_policy=SETTINGS[args.setting], backend=args.backend,
-                                                     config=_config(args))
+        rec = EpisodeRuns()
+        evaluate(make_policy(name, **_policy_kwargs(args, several=True)), [episode],
+                 human_policy=SETTINGS[args.setting], backend=args.backend, config=_config(args), num_envs=1,
+                 recorders=[rec], progress=not args.quiet, desc=f"figure {name}")
+        runs[_DISPLAY.get(name, name)] = rec.runs[0]
     out = comparison_figure(runs, episode, args.out, snapshots=args.snapshots,
                             title=f"{episode.name} ({args.setting})")
     print(f"wrote {out}: " + ", ".join(f"{k} {r.outcome}" for k, r in runs.items()))
@@ -252,18 +290,9 @@ def cmd_train(args) -> int:
     return int(import_train_module(TRAINERS[args.method], "training").main(args) or 0)
 
 
-def _extra_commands():
-    """Sub-commands that live with their subsystem (e.g. `rollout` in crowdzoo.mujoco.rollout)."""
-    import importlib
-
-    out = []
-    for mod in ("crowdzoo.mujoco.rollout",):
-        try:
-            out.append(importlib.import_module(mod).register)
-        except ModuleNotFoundError as exc:
-            if exc.name != mod:
-                raise
-    return out
+def cmd_rollout(args) -> int:
+    """`crowdzoo rollout ARGS` is `crowdzoo eval --backend mujoco ARGS` (a --backend in ARGS wins)."""
+    return cmd_eval(build_parser().parse_args(["eval", "--backend", "mujoco", *args.eval_args]))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -286,6 +315,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="mpc policies: where the MPC aims (goal, carrot 1 m ahead, or the space-time plan's point)")
     _add_cost(e, "")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
+    e.add_argument("--video", default=None, metavar="PATH",
+                   help="also write the first episode here (.mp4 or .gif), run once more in a single env: MuJoCo's "
+                        "offscreen frames with --backend mujoco, crowdzoo's 2-D frames (as `render`) otherwise")
+    e.add_argument("--camera", default="track", choices=["track", "top"], help="MuJoCo camera of --video")
+    e.add_argument("--size", type=int, nargs=2, default=None, metavar=("W", "H"),
+                   help="--video frame size in pixels (default 640 480 for MuJoCo, 480 480 for the 2-D frames)")
+    e.add_argument("--fps", type=int, default=10, help="--video frame rate (10 = real time)")
     e.set_defaults(func=cmd_eval)
 
     r = sub.add_parser("render", help="write one test episode as a GIF or MP4")
@@ -296,6 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default=None, help="output .gif or .mp4")
     r.add_argument("--fps", type=int, default=10)
     r.add_argument("--checkpoint", default=None)
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_render)
 
     f = sub.add_parser("figure", help="one test episode run by several methods side by side (HiCrowd Fig. 3)")
@@ -306,6 +343,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--snapshots", type=int, default=4)
     f.add_argument("--out", default="comparison.png")
     f.add_argument("--checkpoint", default=None)
+    f.add_argument("--quiet", action="store_true", help="no progress bars")
     f.set_defaults(func=cmd_figure)
 
     t = sub.add_parser("train", help="train a learned robot policy (hicrowd, sarl, crowdattn)")
@@ -330,8 +368,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=cmd_train)
 
-    for register in _extra_commands():
-        register(sub)
+    # The old name of `eval --backend mujoco`. Its parser knows no option ('+' is its only prefix), so it keeps every
+    # argument as is and hands them to eval's parser: it has all of eval's flags and no loop of its own.
+    ro = sub.add_parser("rollout", prefix_chars="+", add_help=False,
+                        help="alias of `crowdzoo eval --backend mujoco` (headless evaluation, --json, --video)")
+    ro.add_argument("eval_args", nargs="*", help="crowdzoo eval's arguments")
+    ro.set_defaults(func=cmd_rollout)
 
     d = sub.add_parser("data", help="dataset tools")
     dsub = d.add_subparsers(dest="data_command", required=True)
@@ -355,11 +397,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from crowdzoo.mujoco.scene import HeadlessGLError  # imports no mujoco
+
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, TypeError) as exc:
+    except (ValueError, FileNotFoundError, TypeError, HeadlessGLError) as exc:
         print(f"crowdzoo: error: {exc}", file=sys.stderr)
         return 2
 

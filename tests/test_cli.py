@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import imageio.v3 as iio
+import numpy as np
 import pytest
 
 from crowdzoo.cli import main
@@ -31,6 +32,63 @@ def test_render_gif(tmp_path):
     assert main(["render", "--policy", "orca", "--episode", "2", "--out", str(out)]) == 0
     frames = iio.imread(out, index=None)
     assert frames.ndim == 4 and frames.shape[0] > 5
+
+
+def test_eval_video_kinematic_is_the_first_episode_in_2d_frames(tmp_path, capsys):
+    out, video = tmp_path / "r.json", tmp_path / "ep.gif"
+    assert main(["eval", "--policy", "straight", "--setting", "offline", "--episodes", "2", "--num-envs", "2",
+                 "--json", str(out), "--video", str(video), "--size", "64", "48", "--quiet"]) == 0
+    record = json.loads(out.read_text())["records"][0]
+    frames = iio.imread(video, index=None)
+    assert frames.shape == (record["steps"] + 1, 48, 64, 3)  # the reset, then one frame per step
+    assert f"{record['steps'] + 1} frames, {record['outcome']} (kinematic)" in capsys.readouterr().out
+    assert main(["eval", "--policy", "straight", "--episodes", "1", "--video", str(tmp_path / "ep.avi")]) == 2
+    assert "--video" in capsys.readouterr().err
+    assert main(["eval", "--policy", "straight", "--episodes", "1", "--video", str(video), "--size", "4", "4"]) == 2
+
+
+def test_render_and_figure_record_the_eval_loops_episode(tmp_path, capsys, monkeypatch):
+    """`render` and `figure` run the episode through eval's loop: the run they draw is the one eval records."""
+    from crowdzoo.eval.runner import evaluate
+    from crowdzoo.policies.base import make_policy
+    from crowdzoo.scenarios import get_episodes
+    from crowdzoo.viz import compare
+
+    eps = get_episodes("synthetic", "test")
+    want = {name: evaluate(make_policy(name), [eps[i] for i in range(3)], human_policy="orca", num_envs=2,
+                           keep_trajectories=True) for name in ("orca", "straight")}
+    drawn = {}
+
+    def capture(runs, episode, path, **kw):
+        drawn.update(runs, episode=episode.name)
+        return path
+
+    monkeypatch.setattr(compare, "comparison_figure", capture)
+    assert main(["figure", "--policies", "orca,straight", "--episode", "1", "--out", str(tmp_path / "f.png"),
+                 "--quiet"]) == 0
+    assert drawn["episode"] == want["orca"].records[1].episode
+    for name, label in (("orca", "ORCA"), ("straight", "Straight")):
+        assert drawn[label].outcome == want[name].records[1].outcome
+        np.testing.assert_array_equal(drawn[label].robot_path, want[name].trajectories[1])
+    capsys.readouterr()
+    assert main(["render", "--policy", "orca", "--episode", "1", "--out", str(tmp_path / "r.gif"), "--quiet"]) == 0
+    rec = want["orca"].records[1]
+    assert f"{rec.steps + 1} frames, {rec.outcome}" in capsys.readouterr().out
+    assert iio.imread(tmp_path / "r.gif", index=None).shape[0] == rec.steps + 1
+    assert main(["render", "--episode", "100000", "--out", str(tmp_path / "x.gif")]) == 2
+    assert "out of range" in capsys.readouterr().err
+
+
+def test_rollout_is_eval(tmp_path, capsys):
+    """`rollout` is an alias of `eval` (MuJoCo by default; a --backend given wins)."""
+    common = ["--policy", "straight", "--setting", "offline", "--episodes", "2", "--quiet"]
+    assert main(["eval", *common, "--json", str(tmp_path / "e.json")]) == 0
+    assert main(["rollout", *common, "--backend", "kinematic", "--json", str(tmp_path / "r.json")]) == 0
+    assert json.loads((tmp_path / "r.json").read_text()) == json.loads((tmp_path / "e.json").read_text())
+    from crowdzoo.cli import build_parser
+
+    args = build_parser().parse_args(["rollout", "--policy", "mpc", "--video", "v.mp4"])
+    assert args.eval_args == ["--policy", "mpc", "--video", "v.mp4"]
 
 
 def test_data_stats(capsys):

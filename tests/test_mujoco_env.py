@@ -1,10 +1,12 @@
 """The MuJoCo backend in the envs: install hint, PettingZoo conformance, contact collisions, determinism,
-batch == single, sim-to-sim tracking, and the `crowdzoo rollout` command."""
+batch == single, sim-to-sim tracking, and ``crowdzoo eval --backend mujoco --video`` (and its alias `rollout`)."""
 
 from __future__ import annotations
 
 import importlib.util
 import json
+import os
+import subprocess
 import sys
 import warnings
 from pathlib import Path
@@ -258,38 +260,87 @@ def test_acceleration_limits_apply_in_both_backends():
     np.testing.assert_allclose(controls["mujoco"], [[0.05 * k, -0.3 * k] for k in range(1, 5)], rtol=1e-12)
 
 
-# ------------------------------------------------------------------------------------------ rollout command
+# ------------------------------------------------------------------------------------------ eval --video, rollout
 @needs_mujoco
-def test_rollout_matches_eval_and_writes_video(tmp_path, capsys):
+def test_eval_video_and_rollout_alias_on_mujoco(tmp_path, capsys):
     from crowdzoo.cli import main
 
     common = ["--policy", "straight", "--dataset", "synthetic", "--setting", "offline", "--episodes", "2",
-              "--num-envs", "2", "--quiet", "--backend", "mujoco"]
-    assert main(["eval", *common, "--json", str(tmp_path / "eval.json")]) == 0
+              "--num-envs", "2", "--quiet"]
+    assert main(["eval", *common, "--backend", "mujoco", "--json", str(tmp_path / "eval.json")]) == 0
     table_eval = capsys.readouterr().out.split("wrote")[0]
     video = tmp_path / "ep.gif"
-    assert main(["rollout", *common, "--json", str(tmp_path / "roll.json"), "--video", str(video),
-                 "--size", "96", "72"]) == 0
+    assert main(["eval", *common, "--backend", "mujoco", "--json", str(tmp_path / "video.json"), "--video", str(video),
+                 "--size", "96", "72", "--camera", "top"]) == 0
     out = capsys.readouterr().out
     assert out.startswith(table_eval)  # the same metrics table
-    assert json.loads((tmp_path / "roll.json").read_text()) == json.loads((tmp_path / "eval.json").read_text())
+    assert json.loads((tmp_path / "video.json").read_text()) == json.loads((tmp_path / "eval.json").read_text())
     import imageio.v3 as iio
 
     frames = iio.imread(video, index=None)
-    record = json.loads((tmp_path / "roll.json").read_text())["records"][0]
+    record = json.loads((tmp_path / "eval.json").read_text())["records"][0]
     assert frames.shape == (record["steps"] + 1, 72, 96, 3)  # one frame per step of the first episode, + start
     assert frames.std() > 5.0
+    assert f"{record['steps'] + 1} frames, {record['outcome']} (mujoco)" in out
+    # `rollout` is `eval --backend mujoco`
+    assert main(["rollout", *common, "--json", str(tmp_path / "roll.json")]) == 0
+    assert capsys.readouterr().out.startswith(table_eval)
+    assert json.loads((tmp_path / "roll.json").read_text()) == json.loads((tmp_path / "eval.json").read_text())
     assert main(["rollout", *common, "--video", str(tmp_path / "ep.avi")]) == 2  # unknown extension
 
 
-def test_record_episode_kinematic_frames():
-    from crowdzoo.mujoco.rollout import record_episode
+@needs_mujoco
+def test_mujoco_frames_are_the_loops_episode():
+    """`MujocoFrames` renders the MuJoCo world of the loop: one frame at the reset and one per step, the goal drawn
+    where the robot heads."""
+    from crowdzoo.eval.recorders import MujocoFrames
+    from crowdzoo.eval.runner import evaluate
     from crowdzoo.policies.base import make_policy
 
-    frames, outcome = record_episode(make_policy("straight"), _fast_crossing(), human_policy="replay",
-                                     backend="kinematic", max_frames=5)
-    assert outcome == "cut" and len(frames) == 5
-    assert frames[0].dtype == np.uint8 and frames[0].ndim == 3
+    video = MujocoFrames(size=(64, 48))
+    res = evaluate(make_policy("straight"), [_fast_crossing()], human_policy="replay", backend="mujoco",
+                   num_envs=1, recorders=[video])
+    assert len(video.frames) == res.records[0].steps + 1 and video.outcome == res.records[0].outcome
+    assert video.frames[0].shape == (48, 64, 3) and video.frames[0].dtype == np.uint8
+    assert not np.array_equal(video.frames[0], video.frames[-1])  # the robot moved (track camera)
+
+
+@needs_mujoco
+def test_missing_gl_library_is_one_line_naming_the_package(monkeypatch, tmp_path, capsys):
+    import mujoco
+
+    from crowdzoo.cli import main
+    from crowdzoo.mujoco.scene import HeadlessGLError
+    from crowdzoo.mujoco.sim import MujocoCrowdSim
+
+    def no_gl(*args, **kwargs):
+        raise ImportError("Failed to import OpenGL backend: libEGL.so.1: cannot open shared object file")
+
+    monkeypatch.setattr(mujoco, "Renderer", no_gl)
+    sim = MujocoCrowdSim(1)
+    sim.reset(np.zeros(3), np.full((1, 2), 5.0), np.ones(1, bool))
+    for gl, package in (("egl", "libegl1"), ("osmesa", "libosmesa6")):
+        monkeypatch.setenv("MUJOCO_GL", gl)
+        with pytest.raises(HeadlessGLError, match=package) as err:
+            sim.render("top", 32, 32)
+        assert "\n" not in str(err.value)
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    assert main(["eval", "--policy", "straight", "--setting", "offline", "--episodes", "1", "--quiet",
+                 "--backend", "mujoco", "--video", str(tmp_path / "v.gif")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("crowdzoo: error: MuJoCo could not open an OpenGL context") and "libegl1" in err
+    assert len(err.splitlines()) == 1
+
+
+@needs_mujoco
+def test_unknown_mujoco_gl_names_the_packages():
+    code = "from crowdzoo.mujoco.scene import import_mujoco; import_mujoco()"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       env={**os.environ, "MUJOCO_GL": "bogus"})
+    assert r.returncode != 0
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith("crowdzoo.mujoco.scene.HeadlessGLError: MUJOCO_GL='bogus'")
+    assert "libegl1" in last and "libosmesa6" in last
 
 
 @needs_mujoco

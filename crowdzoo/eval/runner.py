@@ -1,8 +1,20 @@
-"""Batched evaluation of a robot policy on a fixed list of episodes.
+"""The episode loop: a robot policy on a fixed list of episodes, with metrics and optional per-step recorders.
 
 B envs run together in one World; each env takes the next episode from the list when its current one ends.
 Every env is computed independently, so the records do not depend on B (given a policy whose batched output
 equals its per-row output, as all crowdzoo policies are written to guarantee).
+
+This is crowdzoo's one episode loop: ``crowdzoo eval`` and its ``--video``, ``crowdzoo render``, ``crowdzoo
+figure``, the trainers' held-out curves and both backends run through `evaluate`. What they keep beyond the
+records comes from recorders (`crowdzoo.eval.recorders`): objects the loop shows each env's state after its
+reset and after every step::
+
+    from crowdzoo.eval.recorders import EpisodeRuns, Frames
+
+    runs, video = EpisodeRuns(), Frames(index=0)
+    result = evaluate(policy, episodes, recorders=[runs, video])
+    result.records[0].outcome == runs.runs[0].outcome   # the same episode, seen twice
+    write_video(video.frames, "ep0.gif")
 """
 
 from __future__ import annotations
@@ -14,7 +26,7 @@ import numpy as np
 
 from crowdzoo.config import DEFAULT, Config
 from crowdzoo.eval.metrics import EpisodeRecord, aggregate
-from crowdzoo.scenarios.episode import Episode
+from crowdzoo.core.episode import Episode
 
 
 @dataclass
@@ -35,9 +47,27 @@ def evaluate(
     num_envs: int = 16,
     progress: bool = False,
     keep_trajectories: bool = False,
+    recorders: Sequence = (),
+    desc: str | None = None,
 ) -> EvalResult:
-    """Run `policy` on every episode of `episodes` and return per-episode records and the metrics."""
+    """Run `policy` on every episode of `episodes` and return per-episode records and the metrics.
+
+    Args:
+        policy: a robot policy (`crowdzoo.policies.base.RobotPolicy`): ``reset(env_ids)``, ``act(obs (B, D))``.
+        episodes: the episodes, run in order; record k is episode k's.
+        human_policy: "orca" (online) or "replay" (offline).
+        backend: "kinematic" or "mujoco".
+        config: constants (default `crowdzoo.config.DEFAULT`).
+        num_envs: B, episodes run side by side (at most len(episodes)); the records do not depend on it.
+        progress: show a tqdm bar: episodes done, or with a single episode its steps.
+        keep_trajectories: also return each episode's robot poses (`EvalResult.trajectories`).
+        recorders: objects with ``begin(world, b, k, episode)``, ``step(world, b, k, events)`` and
+            ``end(world, b, k, record)`` (`crowdzoo.eval.recorders.Recorder`), called for env slot b running
+            episode k after its reset, after each of its steps and once it ended. They only read the world.
+        desc: the progress bar's label (default "eval <policy name>").
+    """
     from crowdzoo.envs.options import EnvOptions
+    from crowdzoo.eval.recorders import RobotPaths
 
     n = len(episodes)
     if n == 0:
@@ -46,21 +76,43 @@ def evaluate(
     opts = EnvOptions(human_policy=human_policy, backend=backend, config=config,
                       max_humans_observed=config.world.max_humans_observed)
     opts.check()
+    paths = RobotPaths() if keep_trajectories else None
+    recorders = [*recorders, *([paths] if paths is not None else [])]
     world = opts.make_world(B)
+    try:
+        records = _run(world, policy, episodes, B, config, recorders,
+                       _progress_bar(progress, desc or f"eval {getattr(policy, 'name', 'policy')}", episodes))
+    finally:
+        close = getattr(world, "close", None)  # the MuJoCo world frees its renderers' GL contexts
+        if close is not None:
+            close()
+    trajectories = paths.trajectories() if paths is not None else {}
+    return EvalResult(records, aggregate(records), trajectories)
+
+
+def _progress_bar(progress: bool, desc: str, episodes: Sequence[Episode]):
+    """A tqdm bar over the episodes, or over the control steps of a single episode; None without `progress`."""
+    if not progress:
+        return None
+    from tqdm import tqdm
+
+    if len(episodes) == 1:
+        return tqdm(total=episodes[0].max_steps, desc=desc, unit="step")
+    return tqdm(total=len(episodes), desc=desc, unit="ep")
+
+
+def _run(world, policy, episodes: Sequence[Episode], B: int, config: Config, recorders: list,
+         bar) -> list[EpisodeRecord]:
+    """The loop itself: every episode of `episodes` in the B envs of `world`, records in episode order."""
+    n = len(episodes)
     stop = config.world.stop_speed
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=n, desc=f"eval {getattr(policy, 'name', 'policy')}", unit="ep")
-
+    steps_bar = bar is not None and n == 1
     next_ep = 0
     slot_ep = np.full(B, -1)
     acc_len = np.zeros(B)
     acc_min = np.full(B, np.inf)
     acc_steps = np.zeros(B, np.int64)
     acc_stop = np.zeros(B, np.int64)
-    paths: dict[int, list] = {}
     records: dict[int, EpisodeRecord] = {}
 
     def start(ids: np.ndarray) -> np.ndarray:
@@ -77,49 +129,58 @@ def evaluate(
         acc_steps[ids] = 0
         acc_stop[ids] = 0
         policy.reset(ids)
-        if keep_trajectories:
-            for b in ids:
-                paths[int(slot_ep[b])] = [world.robot_pose[b].copy()]
+        for b, ep in zip(ids.tolist(), eps):
+            for rec in recorders:
+                rec.begin(world, b, int(slot_ep[b]), ep)
         return ids
 
-    start(np.arange(B))
-    running = slot_ep >= 0
-    while running.any():
-        obs, _ = world.observe()
-        action = np.asarray(policy.act(obs), dtype=np.float64)
-        if action.shape != (B, 2) or not np.all(np.isfinite(action[running])):
-            raise ValueError(f"policy {getattr(policy, 'name', policy)!r} returned an invalid action batch {action.shape}")
-        action = np.where(running[:, None], action, 0.0)
-        ev = world.step(action)
-        live = ev.active & running
-        acc_len += np.where(live, ev.path_length, 0.0)
-        acc_min = np.where(live, np.minimum(acc_min, ev.min_distance), acc_min)
-        acc_steps += live
-        acc_stop += live & (world.robot_control[:, 0] < stop)
-        if keep_trajectories:
-            for b in np.flatnonzero(live):
-                paths[int(slot_ep[b])].append(world.robot_pose[b].copy())
-        finished = np.flatnonzero(live & ev.done)
-        for b in finished:
-            outcome = "collision" if ev.collision[b] else ("success" if ev.goal[b] else "timeout")
-            k = int(slot_ep[b])
-            records[k] = EpisodeRecord(
-                episode=episodes[k].name if hasattr(episodes[k], "name") else str(k),
-                outcome=outcome,
-                time=float(world.t[b] * config.world.dt),
-                path_length=float(acc_len[b]),
-                min_distance=float(acc_min[b]),
-                steps=int(acc_steps[b]),
-                stopped_steps=int(acc_stop[b]),
-            )
-            slot_ep[b] = -1
-        if finished.size:
-            if bar is not None:
-                bar.update(finished.size)
-            start(finished)
+    try:
+        start(np.arange(B))
         running = slot_ep >= 0
-    if bar is not None:
-        bar.close()
-    ordered = [records[k] for k in range(n)]
-    trajectories = {k: np.array(v) for k, v in paths.items()} if keep_trajectories else {}
-    return EvalResult(ordered, aggregate(ordered), trajectories)
+        while running.any():
+            obs, _ = world.observe()
+            action = np.asarray(policy.act(obs), dtype=np.float64)
+            if action.shape != (B, 2) or not np.all(np.isfinite(action[running])):
+                raise ValueError(f"policy {getattr(policy, 'name', policy)!r} returned an invalid action batch "
+                                 f"{action.shape}")
+            action = np.where(running[:, None], action, 0.0)
+            ev = world.step(action)
+            live = ev.active & running
+            acc_len += np.where(live, ev.path_length, 0.0)
+            acc_min = np.where(live, np.minimum(acc_min, ev.min_distance), acc_min)
+            acc_steps += live
+            acc_stop += live & (world.robot_control[:, 0] < stop)
+            if recorders:
+                for b in np.flatnonzero(live).tolist():
+                    for rec in recorders:
+                        rec.step(world, b, int(slot_ep[b]), ev)
+            if steps_bar and live.any():
+                bar.update(1)
+            finished = np.flatnonzero(live & ev.done)
+            for b in finished:
+                outcome = "collision" if ev.collision[b] else ("success" if ev.goal[b] else "timeout")
+                k = int(slot_ep[b])
+                records[k] = EpisodeRecord(
+                    episode=episodes[k].name if hasattr(episodes[k], "name") else str(k),
+                    outcome=outcome,
+                    time=float(world.t[b] * config.world.dt),
+                    path_length=float(acc_len[b]),
+                    min_distance=float(acc_min[b]),
+                    steps=int(acc_steps[b]),
+                    stopped_steps=int(acc_stop[b]),
+                )
+                for rec in recorders:
+                    rec.end(world, int(b), k, records[k])
+                slot_ep[b] = -1
+            if finished.size:
+                if steps_bar:
+                    bar.total = bar.n  # the episode ended before its time limit: the bar ends full
+                    bar.refresh()
+                elif bar is not None:
+                    bar.update(finished.size)
+                start(finished)
+            running = slot_ep >= 0
+    finally:
+        if bar is not None:
+            bar.close()
+    return [records[k] for k in range(n)]

@@ -5,7 +5,8 @@
   run on.
 - `MujocoCrowdSim`, `StepResult` (`crowdzoo.mujoco.sim`): one robot's physics for one env.
 - `build_scene`, `import_mujoco` (`crowdzoo.mujoco.scene`): the MJCF scene of an episode.
-- `crowdzoo.mujoco.rollout`: the ``crowdzoo rollout`` command (headless evaluation and offscreen video).
+- `MujocoCrowdSim.render`: offscreen frames (``crowdzoo eval --backend mujoco --video``, through
+  `crowdzoo.eval.recorders.MujocoFrames`).
 - `crowdzoo.mujoco.constants`: MJCF names and the robot's physical parameters.
 
 Importing this package does not import mujoco; the names above load on first use, and using them without the

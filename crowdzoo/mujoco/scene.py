@@ -29,9 +29,20 @@ from crowdzoo.config import DEFAULT, RobotConfig, WorldConfig
 from crowdzoo.mujoco import constants as C
 
 
+class HeadlessGLError(RuntimeError):
+    """MuJoCo found no usable OpenGL back end for offscreen rendering; the message names the setting
+    (MUJOCO_GL) and the Debian/Ubuntu package to install."""
+
+
+GL_PACKAGES = {"egl": "libegl1", "osmesa": "libosmesa6"}
+"""MUJOCO_GL value -> the Debian/Ubuntu package with its library."""
+
+
 def import_mujoco():
     """Import mujoco lazily. Headless (no DISPLAY) and with MUJOCO_GL unset, pick the EGL backend first, since
-    MuJoCo reads MUJOCO_GL once, at import; set MUJOCO_GL=osmesa (or glfw) yourself to choose another."""
+    MuJoCo reads MUJOCO_GL once, at import; set MUJOCO_GL=osmesa (or glfw) yourself to choose another.
+
+    Raises `HeadlessGLError` when MUJOCO_GL names no back end MuJoCo knows (mujoco then fails to import)."""
     if "mujoco" not in sys.modules and "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
         os.environ["MUJOCO_GL"] = "egl"
     try:
@@ -40,7 +51,30 @@ def import_mujoco():
         raise ImportError(
             'crowdzoo.mujoco needs the MuJoCo extra: pip install "crowdzoo[mujoco]"'
         ) from exc
+    except RuntimeError as exc:
+        if "MUJOCO_GL" not in str(exc):
+            raise
+        raise HeadlessGLError(
+            f"MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r} is not an OpenGL back end MuJoCo knows: set MUJOCO_GL=egl "
+            f"(Debian/Ubuntu package {GL_PACKAGES['egl']}) or MUJOCO_GL=osmesa ({GL_PACKAGES['osmesa']}), or unset it"
+        ) from None
     return mujoco
+
+
+def gl_error(exc: BaseException) -> HeadlessGLError:
+    """The one-line `HeadlessGLError` for `exc`, raised by MuJoCo when it could not open a rendering context."""
+    gl = os.environ.get("MUJOCO_GL", "").lower().strip() or "glfw"
+    first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+    if gl in GL_PACKAGES:
+        other = "osmesa" if gl == "egl" else "egl"
+        hint = (f"install the Debian/Ubuntu package {GL_PACKAGES[gl]}"
+                + (" (and libgl1-mesa-dri for Mesa's software renderer)" if gl == "egl" else "")
+                + f", or set MUJOCO_GL={other} ({GL_PACKAGES[other]})")
+    else:
+        hint = (f"MUJOCO_GL={gl} needs a display; headless, set MUJOCO_GL=egl ({GL_PACKAGES['egl']}) or "
+                f"MUJOCO_GL=osmesa ({GL_PACKAGES['osmesa']}) before mujoco is imported")
+    return HeadlessGLError(f"MuJoCo could not open an OpenGL context (MUJOCO_GL={gl}): {hint} [{type(exc).__name__}: "
+                           f"{first}]")
 
 
 PARK_DEPTH = 100.0

@@ -48,7 +48,7 @@ import numpy as np
 
 from crowdzoo.config import DEFAULT, RobotConfig, WorldConfig
 from crowdzoo.mujoco import constants as C
-from crowdzoo.mujoco.scene import CONTACT_SENSOR_DIM, build_scene, import_mujoco, parked_positions
+from crowdzoo.mujoco.scene import CONTACT_SENSOR_DIM, build_scene, gl_error, import_mujoco, parked_positions
 
 
 class StepResult(NamedTuple):
@@ -311,7 +311,8 @@ class MujocoCrowdSim:
 
         Needs an OpenGL backend: headless Linux uses EGL (MUJOCO_GL=egl, packages libegl1 + libgl1-mesa-dri for
         Mesa's software renderer) or OSMesa (MUJOCO_GL=osmesa, package libosmesa6); MUJOCO_GL is read when
-        mujoco is first imported.
+        mujoco is first imported. Without them it raises `crowdzoo.mujoco.scene.HeadlessGLError`, one line
+        naming the package.
         """
         names = {"track": C.TRACK_CAMERA, "top": C.TOP_CAMERA}
         if camera not in names:
@@ -327,7 +328,12 @@ class MujocoCrowdSim:
         key = (int(width), int(height))
         renderer = self._renderers.get(key)
         if renderer is None:
-            renderer = self._mj.Renderer(self.model, height=key[1], width=key[0])
+            try:
+                renderer = self._mj.Renderer(self.model, height=key[1], width=key[0])
+            except (ValueError, TypeError):
+                raise
+            except Exception as exc:  # no GL library or device: ImportError, RuntimeError, OpenGL's errors
+                raise gl_error(exc) from None
             self._renderers[key] = renderer
         renderer.update_scene(self.data, camera=names[camera])
         if goal is not None:

@@ -1,4 +1,8 @@
-"""HiCrowd-style comparison figures: one test episode run by several methods, side by side."""
+"""HiCrowd-style comparison figures: one test episode run by several methods, side by side.
+
+Drawing only: the runs come from the episode loop (`crowdzoo.eval.runner.evaluate` with the recorder
+`crowdzoo.eval.recorders.EpisodeRuns`, as ``crowdzoo figure`` does).
+"""
 
 from __future__ import annotations
 
@@ -11,45 +15,24 @@ from crowdzoo.config import DEFAULT, Config
 
 @dataclass
 class EpisodeRun:
-    """One method's run of one episode, every control step recorded."""
+    """One method's run of one episode, every control step recorded (T = steps + 1: the reset, then each step)."""
 
-    robot_path: np.ndarray  # (T, 3)
-    human_path: np.ndarray  # (T, N, 2)
-    human_vel: np.ndarray  # (T, N, 2)
-    human_active: np.ndarray  # (T, N)
+    robot_path: np.ndarray
+    """(T, 3) robot poses: x, y (m), θ (rad)."""
+    human_path: np.ndarray
+    """(T, N, 2) pedestrian positions (m), N the episode's pedestrians."""
+    human_vel: np.ndarray
+    """(T, N, 2) pedestrian velocities (m/s)."""
+    human_active: np.ndarray
+    """(T, N) bool, who is in the scene."""
     outcome: str
-
-
-def run_episode(policy, episode, *, human_policy: str = "orca", backend: str = "kinematic",
-                config: Config = DEFAULT) -> EpisodeRun:
-    """Run `policy` on `episode` in one env and record robot and pedestrians at every step."""
-    from crowdzoo.envs.options import EnvOptions
-
-    world = EnvOptions(human_policy=human_policy, backend=backend, config=config).make_world(1)
-    world.reset([episode])
-    policy.reset(np.arange(1))
-    n = episode.num_humans
-    poses, hp, hv, ha = [world.robot_pose[0].copy()], [world.human_pos[0, :n].copy()], [
-        world.human_vel[0, :n].copy()], [world.human_active[0, :n].copy()]
-    outcome = "timeout"
-    while not world.done[0]:
-        obs, _ = world.observe()
-        ev = world.step(np.asarray(policy.act(obs), np.float64))
-        poses.append(world.robot_pose[0].copy())
-        hp.append(world.human_pos[0, :n].copy())
-        hv.append(world.human_vel[0, :n].copy())
-        ha.append(world.human_active[0, :n].copy())
-        if ev.collision[0]:
-            outcome = "collision"
-        elif ev.goal[0]:
-            outcome = "success"
-    return EpisodeRun(np.array(poses), np.array(hp), np.array(hv), np.array(ha), outcome)
+    """The episode's end: "success", "collision" or "timeout"."""
 
 
 def comparison_figure(runs: dict[str, EpisodeRun], episode, path, *, snapshots: int = 4,
                       config: Config = DEFAULT, title: str | None = None):
     """Draw `runs` (method name -> run of `episode`) side by side with group hulls at the snapshot times."""
-    from crowdzoo.policies.grouping import group_humans
+    from crowdzoo.control.grouping import group_humans
     from crowdzoo.viz.figures import TrajectoryPanel, trajectory_figure
 
     panels = []
