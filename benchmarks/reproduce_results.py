@@ -28,8 +28,10 @@ between runs in one process).
 Note: with N below the evaluator's batch (``--num-envs``, 16) the episodes run in a smaller batch than when the
 files were written, and a policy whose float32 arithmetic depends on the batch size (CrowdAttn today) can then
 differ in the last bits (e.g. ``--episodes 3``); N >= 16 runs them in the same batch shape. The check is exact
-on purpose: a MuJoCo file written on another machine or MuJoCo build can differ in the last bits of its
-path_length/min_distance while every outcome and step count agrees; a differing row shows the relative difference.
+on purpose for the kinematic world. A MuJoCo file written on another machine or MuJoCo build differs in the last
+bits of its path_length/min_distance (measured: up to 3e-8 m) while every outcome and step count agrees, so a
+MuJoCo file whose strings and integers are identical and whose floats agree within `MUJOCO_ATOL` reads
+``identical up to the MuJoCo build`` and counts as reproduced; ``--exact-mujoco`` holds it to bit equality too.
 
 The comparison is importable: ``compare_file(path, episodes) -> Result`` and ``compare_records(old, new, n)``.
 """
@@ -73,7 +75,7 @@ class Result:
 
     @property
     def identical(self) -> bool:
-        return self.status == "identical"
+        return self.status in ("identical", "identical up to the MuJoCo build")
 
 
 def _setup_environment() -> None:
@@ -114,38 +116,45 @@ def _float_bits(x: float) -> bytes:
     return struct.pack("<d", x)
 
 
-def _same(a, b) -> bool:
-    """Exact equality of JSON values: same types; floats bit for bit (NaN equals NaN); containers recursively."""
+MUJOCO_ATOL = 1e-6
+"""Absolute tolerance (m, s) on the floats of MuJoCo-backend records: MuJoCo builds differ in their last bits."""
+
+
+def _same(a, b, atol: float = 0.0) -> bool:
+    """Equality of JSON values: same types; floats bit for bit, or within `atol` when it is > 0 (NaN equals NaN);
+    containers recursively."""
     if type(a) is not type(b):
         return False
     if isinstance(a, float):
         if math.isnan(a) and math.isnan(b):
             return True
+        if atol > 0 and math.isfinite(a) and math.isfinite(b):
+            return abs(a - b) <= atol
         return _float_bits(a) == _float_bits(b)
     if isinstance(a, dict):
-        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+        return a.keys() == b.keys() and all(_same(a[k], b[k], atol) for k in a)
     if isinstance(a, list):
-        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+        return len(a) == len(b) and all(_same(x, y, atol) for x, y in zip(a, b))
     return a == b
 
 
 _MISSING = object()
 
 
-def compare_records(old: list[dict], new: list[dict], n: int) -> str | None:
-    """None when the first `n` records agree exactly, else a description of the first difference."""
+def compare_records(old: list[dict], new: list[dict], n: int, atol: float = 0.0) -> str | None:
+    """None when the first `n` records agree (exactly, or floats within `atol`), else the first difference."""
     if len(old) < n or len(new) < n:
         return f"records: expected {n}, file has {len(old)}, new run has {len(new)}"
     for i in range(n):
         a, b = old[i], new[i]
-        if _same(a, b):
+        if _same(a, b, atol):
             continue
         name = a.get("episode", b.get("episode", "?")) if isinstance(a, dict) else "?"
         if not (isinstance(a, dict) and isinstance(b, dict)):
             return f"episode {i}: record {repr(a)} != {repr(b)}"
         for key in list(a) + [k for k in b if k not in a]:
             va, vb = a.get(key, _MISSING), b.get(key, _MISSING)
-            if va is _MISSING or vb is _MISSING or not _same(va, vb):
+            if va is _MISSING or vb is _MISSING or not _same(va, vb, atol):
                 sa = "<missing>" if va is _MISSING else repr(va)
                 sb = "<missing>" if vb is _MISSING else repr(vb)
                 rel = ""
@@ -173,8 +182,10 @@ def _run_subprocess(argv: list[str]) -> tuple[int, str]:
     return proc.returncode, proc.stderr + proc.stdout
 
 
-def compare_file(path: str | Path, episodes: int = DEFAULT_EPISODES, *, subprocess_run: bool = False) -> Result:
-    """Re-run the evaluation behind one result JSON and compare its first `episodes` records with the file's."""
+def compare_file(path: str | Path, episodes: int = DEFAULT_EPISODES, *, subprocess_run: bool = False,
+                 exact_mujoco: bool = False) -> Result:
+    """Re-run the evaluation behind one result JSON and compare its first `episodes` records with the file's
+    (exactly; MuJoCo floats within `MUJOCO_ATOL` unless `exact_mujoco`)."""
     _setup_environment()
     path = Path(path)
     t0 = time.perf_counter()
@@ -197,12 +208,19 @@ def compare_file(path: str | Path, episodes: int = DEFAULT_EPISODES, *, subproce
                           time.perf_counter() - t0)
         new = json.loads(out.read_text())
     diff = compare_records(meta["records"], new.get("records", []), n)
-    return Result(path.name, policy, backend, n, "identical" if diff is None else "differs", diff or "",
-                  time.perf_counter() - t0)
+    status = "identical"
+    if diff is not None and backend == "mujoco" and not exact_mujoco:
+        if compare_records(meta["records"], new.get("records", []), n, atol=MUJOCO_ATOL) is None:
+            status, diff = "identical up to the MuJoCo build", f"floats within {MUJOCO_ATOL:g}; exactly: {diff}"
+    if diff is not None and status == "identical":
+        status = "differs"
+    return Result(path.name, policy, backend, n, status, diff or "", time.perf_counter() - t0)
 
 
 def _row(r: Result, width: int) -> str:
     verdict = r.status if r.status == "identical" else f"{r.status}: {r.detail}"
+    if r.status == "identical up to the MuJoCo build":
+        verdict = f"{r.status} (floats within {MUJOCO_ATOL:g})"
     return f"{r.file:<{width}}  {r.policy:<12} {r.backend:<9} {r.episodes:>4}  {r.seconds:7.1f}s  {verdict}"
 
 
@@ -212,6 +230,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", default=None, metavar="SUBSTRING", help="only the files whose name contains this")
     ap.add_argument("--skip-mujoco", action="store_true", help="leave out the files of the MuJoCo backend")
     ap.add_argument("--list", action="store_true", help="list the files and their eval commands; run nothing")
+    ap.add_argument("--exact-mujoco", action="store_true", help="hold MuJoCo files to bit equality too")
     ap.add_argument("--subprocess", action="store_true", help="run each eval in a fresh python process")
     ap.add_argument("--threads", type=int, default=1,
                     help="torch threads (default 1: more oversubscribe a small shared machine; the records match)")
@@ -249,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     results = []
     for p in todo:
-        r = compare_file(p, args.episodes, subprocess_run=args.subprocess)
+        r = compare_file(p, args.episodes, subprocess_run=args.subprocess, exact_mujoco=args.exact_mujoco)
         results.append(r)
         print(_row(r, width), flush=True)
     ok = sum(r.identical for r in results)

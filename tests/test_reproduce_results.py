@@ -72,3 +72,14 @@ def test_eval_command_line(repro):
     assert "--checkpoint" not in repro.eval_argv({**meta, "checkpoint": None, "robot": "accel-limited"}, 1, "x")
     names = [p.name for p in repro.result_files()]
     assert names and not any(n.startswith("reachability_") for n in names)
+
+
+def test_mujoco_floats_may_differ_in_their_last_bits_only(repro):
+    """A MuJoCo build's last bits are tolerated (`MUJOCO_ATOL`); an outcome never is."""
+    mod = repro
+    old = [{"episode": "e0", "outcome": "success", "path_length": 6.578211839940863, "steps": 70}]
+    new = [{"episode": "e0", "outcome": "success", "path_length": 6.578211839946578, "steps": 70}]
+    assert mod.compare_records(old, new, 1) is not None
+    assert mod.compare_records(old, new, 1, atol=mod.MUJOCO_ATOL) is None
+    other = [{**new[0], "outcome": "timeout"}]
+    assert "outcome" in mod.compare_records(old, other, 1, atol=mod.MUJOCO_ATOL)
