@@ -77,9 +77,13 @@ def cmd_eval(args) -> int:
     from crowdzoo.eval.runner import evaluate
     from crowdzoo.policies.base import make_policy
 
+    from crowdzoo.eval.stats import confidence_intervals
+
     _check_video_args(args)
     if args.episodes is not None and args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.num_envs < 1:
+        raise ValueError(f"--num-envs must be >= 1, got {args.num_envs}")
     episodes = _episodes(args)
     n = len(episodes) if args.episodes is None else min(args.episodes, len(episodes))
     subset = episodes[:n] if isinstance(episodes[:n], list) else [episodes[i] for i in range(n)]
@@ -88,18 +92,20 @@ def cmd_eval(args) -> int:
                       config=_config(args), num_envs=args.num_envs, progress=not args.quiet)
     robot = "" if getattr(args, "robot", "paper") == "paper" else f", {args.robot} robot"
     title = f"{args.policy} on {args.dataset} ({args.setting}, {n} test episodes, {args.backend}{robot})"
-    print(format_table({args.policy: result.metrics}, title))
+    ci = confidence_intervals(result.records)
+    print(format_table({args.policy: result.metrics}, title, intervals={args.policy: ci}))
     if args.json:
         out = {
             "policy": args.policy,
+            **_policy_meta(policy),
             "dataset": args.dataset,
             "setting": args.setting,
             "backend": args.backend,
             "robot": getattr(args, "robot", "paper"),
-            "checkpoint": getattr(args, "checkpoint", None),
             "episodes": n,
             **_manifest_meta(args.dataset),
             "metrics": result.metrics,
+            "ci95": ci,
             "records": [r.to_json() for r in result.records],
         }
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
@@ -138,6 +144,27 @@ def _write_episode_video(args, episode) -> None:
              desc=f"video {args.policy}")
     write_video(video.frames, args.video, fps=args.fps)
     print(f"wrote {args.video}: {episode.name}, {len(video.frames)} frames, {video.outcome} ({args.backend})")
+
+
+def _policy_meta(policy) -> dict:
+    """What an eval JSON records of the policy: its checkpoint (path and sha256, null without weights), and where
+    it has them, its follow point and MPC cost (`MPCCost.to_record`)."""
+    import hashlib
+
+    out: dict = {"checkpoint": None}
+    path = getattr(policy, "checkpoint", None)
+    if path is not None:
+        path = Path(path)
+        try:
+            shown = str(path.resolve().relative_to(Path.cwd().resolve()))
+        except ValueError:
+            shown = str(path)
+        out = {"checkpoint": shown, "checkpoint_sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+    if getattr(policy, "follow", None) is not None:
+        out["follow"] = policy.follow
+    if getattr(policy, "cost", None) is not None:
+        out["mpc_cost"] = policy.cost.to_record()
+    return out
 
 
 def _manifest_meta(dataset: str) -> dict:
@@ -251,10 +278,47 @@ def cmd_data_stats(args) -> int:
     return 0
 
 
+def cmd_compare(args) -> int:
+    """`crowdzoo compare A.json B.json`: two eval runs on the same episodes, tested pairwise."""
+    from crowdzoo.eval.stats import format_comparison, paired_comparison
+
+    runs = []
+    for path in (args.a, args.b):
+        try:
+            data = json.loads(Path(path).read_text())
+        except FileNotFoundError:
+            raise FileNotFoundError(f"{path} does not exist (write one with crowdzoo eval --json {path})") from None
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{path} is not JSON (line {exc.lineno}: {exc.msg})") from None
+        if not isinstance(data, dict) or "records" not in data:
+            raise ValueError(f"{path} holds no per-episode records; it must be a crowdzoo eval --json file")
+        runs.append(data)
+    a, b = runs
+    for key in ("dataset", "setting", "backend"):
+        if a.get(key) != b.get(key):
+            raise ValueError(f"the runs differ in {key} ({a.get(key)!r} against {b.get(key)!r}): not the same episodes")
+    name_a = args.name_a or a.get("policy", "A")
+    name_b = args.name_b or b.get("policy", "B")
+    if name_a == name_b:
+        name_a, name_b = f"A ({name_a})", f"B ({name_b})"
+    comparison = paired_comparison(a["records"], b["records"])
+    print(f"**{name_b} against {name_a} on {a.get('dataset')} ({a.get('setting')}, {len(a['records'])} paired "
+          f"episodes, {a.get('backend')})**\n")
+    print(format_comparison(comparison, name_a, name_b))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps({"a": str(args.a), "b": str(args.b), "comparison": comparison},
+                                              indent=1, allow_nan=True))
+        print(f"wrote {args.json}")
+    return 0
+
+
 def cmd_data_reachability(args) -> int:
     from crowdzoo.eval.reachability import format_summary, reachability_summary
     from crowdzoo.scenarios import get_episodes
 
+    if args.episodes is not None and args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
     episodes = get_episodes(args.dataset, args.split, data_dir=args.data_dir)
     if args.episodes is not None:
         episodes = [episodes[i] for i in range(min(int(args.episodes), len(episodes)))]
@@ -351,10 +415,13 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--algo", default=None, help="hicrowd: sac or ppo")
     _add_common(t)
     t.add_argument("--lambda-f", type=float, default=None, help="hicrowd: weight of the crowd-following reward")
-    t.add_argument("--transitions", type=int, default=None, help="training transitions (default: the paper's)")
+    t.add_argument("--transitions", type=int, default=None,
+                   help="training transitions, exactly: a multiple of what the trainer collects at once (B envs; "
+                        "PPO: B envs x its steps per update); default: the method's")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--num-envs", type=int, default=None)
-    t.add_argument("--out", default=None, help="run folder (checkpoint, curves, TensorBoard logs)")
+    t.add_argument("--out", default=None, help="run folder (default runs/<method>/<dataset>_<setting>_<time>/; "
+                   "never inside the shipped policies/): policy.pt, policy_last.pt, policy.md, curve, train.json, tb/")
     t.add_argument("--eval-episodes", type=int, default=None, help="held-out episodes per learning-curve point")
     t.add_argument("--heldout", default=None, choices=["spread", "time"],
                    help="the held-out slice: evenly spaced train episodes (default), or (ETH-UCY) the end of each "
@@ -374,6 +441,14 @@ def build_parser() -> argparse.ArgumentParser:
                         help="alias of `crowdzoo eval --backend mujoco` (headless evaluation, --json, --video)")
     ro.add_argument("eval_args", nargs="*", help="crowdzoo eval's arguments")
     ro.set_defaults(func=cmd_rollout)
+
+    c = sub.add_parser("compare", help="two eval --json runs on the same episodes: paired tests (McNemar, bootstrap)")
+    c.add_argument("a", help="the first run's crowdzoo eval --json file")
+    c.add_argument("b", help="the second run's, on the same episodes")
+    c.add_argument("--name-a", default=None, help="label of the first run (default: its policy)")
+    c.add_argument("--name-b", default=None, help="label of the second run")
+    c.add_argument("--json", default=None, help="also write the comparison here")
+    c.set_defaults(func=cmd_compare)
 
     d = sub.add_parser("data", help="dataset tools")
     dsub = d.add_subparsers(dest="data_command", required=True)

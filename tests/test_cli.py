@@ -177,3 +177,49 @@ def test_data_reachability(eth_ucy_dir, tmp_path, capsys):
     assert d["solvable"] == sum(p["solvable"] for p in d["per_episode"]) / 6
     assert main(["data", "reachability", "--episodes", "1", "--resolution", "0", "--quiet"]) == 2
     assert "resolution" in capsys.readouterr().err
+
+
+def test_bad_counts_are_one_line_errors(capsys):
+    from crowdzoo.cli import main
+
+    for argv in (["eval", "--policy", "mpc", "--episodes", "-3"], ["eval", "--policy", "mpc", "--num-envs", "0"],
+                 ["data", "reachability", "--episodes", "0"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("crowdzoo: error:") and "\n" not in err, err
+
+
+def test_eval_json_records_intervals_and_the_checkpoint_it_loaded(tmp_path):
+    import hashlib
+    import json
+
+    from crowdzoo.cli import main
+
+    out = tmp_path / "h.json"
+    assert main(["eval", "--policy", "hicrowd", "--episodes", "4", "--num-envs", "4", "--quiet",
+                 "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    path = Path(__file__).resolve().parent.parent / data["checkpoint"]
+    assert data["checkpoint_sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+    assert set(data["ci95"]) == set(data["metrics"])
+    for k, (lo, hi) in ((k, v) for k, v in data["ci95"].items() if v is not None):
+        assert lo <= data["metrics"][k] <= hi, k
+    assert data["mpc_cost"]["preset"] == "paper"
+
+
+def test_compare_tests_two_runs_on_the_same_episodes(tmp_path, capsys):
+    from crowdzoo.cli import main
+
+    a, b, c = tmp_path / "a.json", tmp_path / "b.json", tmp_path / "c.json"
+    for policy, path in (("straight", a), ("mpc", b)):
+        assert main(["eval", "--policy", policy, "--episodes", "6", "--num-envs", "6", "--quiet", "--json",
+                     str(path)]) == 0
+    capsys.readouterr()
+    assert main(["compare", str(a), str(b), "--json", str(c)]) == 0
+    text = capsys.readouterr().out
+    assert "McNemar" in text and "mpc − straight" in text
+    assert main(["eval", "--policy", "mpc", "--setting", "offline", "--episodes", "6", "--quiet", "--json",
+                 str(c)]) == 0
+    capsys.readouterr()
+    assert main(["compare", str(a), str(c)]) == 2
+    assert "differ in setting" in capsys.readouterr().err

@@ -71,17 +71,32 @@ def aggregate(records: list[EpisodeRecord]) -> dict[str, float]:
     }
 
 
-def format_table(rows: dict[str, dict[str, float]], title: str | None = None) -> str:
-    """A paper-format markdown table: one row per method, columns SR CR TR NT PL MP FF."""
+def format_value(key: str, v) -> str:
+    """One metric as the tables print it: rates and FF to 3 decimals, seconds and metres to 2, "–" when undefined."""
+    if v is None or not math.isfinite(v):
+        return "–"
+    return f"{v:.2f}" if key in ("NT", "PL", "MP") else f"{v:.3f}"
+
+
+def format_table(rows: dict[str, dict[str, float]], title: str | None = None,
+                 intervals: dict[str, dict] | None = None) -> str:
+    """A paper-format markdown table: one row per method, columns SR CR TR NT PL MP FF; with `intervals`
+    ({method: {metric: [lo, hi]}}, `crowdzoo.eval.stats.confidence_intervals`) each cell also shows its 95 %
+    interval."""
     lines = []
     if title:
         lines.append(f"**{title}**\n")
     lines.append("| Method | " + " | ".join(METRICS) + " |")
     lines.append("|---|" + "---:|" * len(METRICS))
     for name, m in rows.items():
+        ci = (intervals or {}).get(name) or {}
         cells = []
         for k in METRICS:
-            v = m.get(k, float("nan"))
-            cells.append("–" if v is None or not math.isfinite(v) else (f"{v:.2f}" if k in ("NT", "PL", "MP") else f"{v:.3f}"))
+            cell = format_value(k, m.get(k, float("nan")))
+            if ci.get(k) is not None:
+                cell += f" [{format_value(k, ci[k][0])}, {format_value(k, ci[k][1])}]"
+            cells.append(cell)
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    if intervals:
+        lines.append("\n[95 % intervals: Wilson for SR/CR/TR, bootstrap over episodes for NT/PL/MP/FF]")
     return "\n".join(lines)

@@ -133,12 +133,20 @@ def mcnemar_exact(a_success: np.ndarray, b_success: np.ndarray) -> dict:
     return {"a_only": a_only, "b_only": b_only, "p": p}
 
 
+def _bootstrap_p(d: np.ndarray) -> float:
+    """Two-sided bootstrap p-value of "no difference": twice the smaller tail at 0, as (1 + count) / (1 + R) so it
+    is never below the resolution of R resamples."""
+    r = d.size
+    tail = min(np.sum(d <= 0), np.sum(d >= 0))
+    return float(min(1.0, 2 * (1 + tail) / (1 + r)))
+
+
 def paired_comparison(records_a: Sequence, records_b: Sequence, *, samples: int = BOOTSTRAP_SAMPLES,
                       seed: int = BOOTSTRAP_SEED) -> dict[str, dict]:
     """Compare two runs on the same episodes, metric by metric: {metric: {"a", "b", "diff", "ci95", "p", ...}}.
 
     `diff` is b − a. SR carries the exact McNemar test; every metric carries the paired bootstrap interval of the
-    difference and its two-sided bootstrap p-value (twice the smaller tail beyond 0). The records must be of the
+    difference and its two-sided bootstrap p-value (`_bootstrap_p`). The records must be of the
     same episodes in the same order (checked by name when the records carry one).
     """
     ra, rb = list(records_a), list(records_b)
@@ -161,7 +169,7 @@ def paired_comparison(records_a: Sequence, records_b: Sequence, *, samples: int 
         d = boot_b[k] - boot_a[k]
         d = d[np.isfinite(d)]
         row = {"a": a, "b": b, "diff": b - a, "ci95": _percentile_interval(d),
-               "p": None if d.size == 0 else float(min(1.0, 2 * min(np.mean(d <= 0), np.mean(d >= 0))))}
+               "p": None if d.size == 0 else _bootstrap_p(d)}
         out[k] = row
     out["SR"]["mcnemar"] = mcnemar_exact(ca.success, cb.success)
     out["SR"]["p"] = out["SR"]["mcnemar"]["p"]

@@ -264,7 +264,9 @@ class CrowdAttnPolicy:
             load_state(net, state, path, "crowdattn")
             self.meta = meta
         else:
-            self.meta = {}
+            self.meta, path = {}, None
+        self.checkpoint = path
+        """The checkpoint file the weights came from (None for an in-memory model)."""
         self.net = net.eval()
         self.h: torch.Tensor | None = None
 

@@ -194,6 +194,8 @@ class HiCrowdPolicy:
             raise ValueError(f"unknown setting {setting!r}; valid settings are {sorted(SETTINGS)}")
         self.config = config
         self.meta: dict = {}
+        self.checkpoint: Path | None = None
+        """The checkpoint file the weights came from (None for an in-memory actor)."""
         if actor is not None:
             if actor_spec is None:
                 raise ValueError("actor_spec is required with actor")
@@ -205,6 +207,7 @@ class HiCrowdPolicy:
             path = Path(checkpoint) if checkpoint is not None else default_checkpoint(dataset, setting)
             hint = train_command(dataset, setting) if checkpoint is None else None
             state, self.meta = load_checkpoint(path, kind=CHECKPOINT_KIND, hint=hint)
+            self.checkpoint = path
             try:
                 self.spec = check_actor_spec(self.meta.get("actor_spec"))
             except ValueError as exc:
@@ -213,7 +216,6 @@ class HiCrowdPolicy:
                 self.actor = build_actor(self.spec, state)
             except ValueError as exc:
                 raise ValueError(f"checkpoint {path}: {exc}") from exc
-            self.checkpoint = path
             if cost is None:
                 cost = checkpoint_cost(self.meta)
         K = config.world.max_humans_observed

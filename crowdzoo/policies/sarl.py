@@ -364,7 +364,9 @@ class SARLPolicy:
             load_state(model, state, path, "sarl")
             self.meta = meta
         else:
-            self.meta = {}
+            self.meta, path = {}, None
+        self.checkpoint = path
+        """The checkpoint file the weights came from (None for an in-memory model)."""
         self.sarl = sarl or SARLConfig()
         self.model = model.eval()
         self.actions_np = unicycle_action_set(self.sarl, config)
