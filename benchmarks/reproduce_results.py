@@ -8,7 +8,8 @@ the same evaluation again through the command line's ``eval`` sub-command, in th
     crowdzoo eval --policy P --dataset D --setting S --backend B --robot R [--checkpoint C] \
         --episodes N --json TMP --quiet
 
-and compares the first N records of the file with the new ones field by field, exactly: same keys, same types,
+and compares the first N records of the file with the new ones field by field, exactly: the file's keys (a newer
+crowdzoo may add fields), same types,
 floats equal bit for bit after the JSON round trip (NaN equals NaN). It prints one row per file (``identical``,
 or the first differing episode and field with both values), then ``K of M result files reproduce on their first
 N episodes``, and exits 1 when any file differs or fails to run.
@@ -142,11 +143,14 @@ _MISSING = object()
 
 
 def compare_records(old: list[dict], new: list[dict], n: int, atol: float = 0.0) -> str | None:
-    """None when the first `n` records agree (exactly, or floats within `atol`), else the first difference."""
+    """None when the first `n` records agree (exactly, or floats within `atol`), else the first difference. Only
+    the fields the file's records hold are compared: a newer crowdzoo may record more per episode."""
     if len(old) < n or len(new) < n:
         return f"records: expected {n}, file has {len(old)}, new run has {len(new)}"
     for i in range(n):
         a, b = old[i], new[i]
+        if isinstance(a, dict) and isinstance(b, dict):
+            b = {k: v for k, v in b.items() if k in a}
         if _same(a, b, atol):
             continue
         name = a.get("episode", b.get("episode", "?")) if isinstance(a, dict) else "?"

@@ -55,7 +55,8 @@ def test_compare_records_is_exact(repro):
     assert "steps" in repro.compare_records([rec], [{**rec, "steps": 3.0}], 1)  # an int is no float
     assert "time" in repro.compare_records([{**rec, "time": 0.0}], [{**rec, "time": -0.0}], 1)  # bit for bit
     assert "outcome" in repro.compare_records([rec], [{**rec, "outcome": "collision"}], 1)
-    assert "extra" in repro.compare_records([rec], [{**rec, "extra": 1}], 1)
+    assert repro.compare_records([rec], [{**rec, "extra": 1}], 1) is None  # a field the file predates
+    assert "extra" in repro.compare_records([{**rec, "extra": 1}], [rec], 1)  # a field the new run lacks
     assert "records" in repro.compare_records([rec], [], 1)
     assert repro.compare_records([rec, rec], [rec, {**rec, "steps": 4}], 1) is None  # only the first n
 
