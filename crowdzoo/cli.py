@@ -11,10 +11,10 @@ from crowdzoo.config import FOLLOW_POINTS
 from crowdzoo.humans import SETTINGS  # --setting -> the pedestrians' human_policy (re-exported)
 
 
-def _episodes(args, split: str = "test"):
+def _episodes(args):
     from crowdzoo.scenarios import get_episodes
 
-    return get_episodes(args.dataset, split, data_dir=getattr(args, "data_dir", None))
+    return get_episodes(args.dataset, getattr(args, "split", "test"), data_dir=getattr(args, "data_dir", None))
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
@@ -91,7 +91,7 @@ def cmd_eval(args) -> int:
     result = evaluate(policy, subset, human_policy=SETTINGS[args.setting], backend=args.backend,
                       config=_config(args), num_envs=args.num_envs, progress=not args.quiet)
     robot = "" if getattr(args, "robot", "paper") == "paper" else f", {args.robot} robot"
-    title = f"{args.policy} on {args.dataset} ({args.setting}, {n} test episodes, {args.backend}{robot})"
+    title = f"{args.policy} on {args.dataset} ({args.setting}, {n} {args.split} episodes, {args.backend}{robot})"
     ci = confidence_intervals(result.records)
     print(format_table({args.policy: result.metrics}, title, intervals={args.policy: ci}))
     if args.json:
@@ -99,6 +99,7 @@ def cmd_eval(args) -> int:
             "policy": args.policy,
             **_policy_meta(policy),
             "dataset": args.dataset,
+            "split": args.split,
             "setting": args.setting,
             "backend": args.backend,
             "robot": getattr(args, "robot", "paper"),
@@ -294,9 +295,11 @@ def cmd_compare(args) -> int:
             raise ValueError(f"{path} holds no per-episode records; it must be a crowdzoo eval --json file")
         runs.append(data)
     a, b = runs
-    for key in ("dataset", "setting", "backend"):
-        if a.get(key) != b.get(key):
-            raise ValueError(f"the runs differ in {key} ({a.get(key)!r} against {b.get(key)!r}): not the same episodes")
+    for key in ("dataset", "split", "setting", "backend"):
+        default = "test" if key == "split" else None  # results written before the val split are test runs
+        if a.get(key, default) != b.get(key, default):
+            raise ValueError(f"the runs differ in {key} ({a.get(key, default)!r} against {b.get(key, default)!r}): "
+                             "not the same episodes")
     name_a = args.name_a or a.get("policy", "A")
     name_b = args.name_b or b.get("policy", "B")
     if name_a == name_b:
@@ -370,7 +373,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--policy", required=True)
     _add_common(e)
     _add_robot(e)
-    e.add_argument("--episodes", type=int, default=None, help="first N test episodes (default: all)")
+    e.add_argument("--split", default="test", choices=["val", "test"],
+                   help="val: choose constants, checkpoints and recipes here; test: report, once per shipped method")
+    e.add_argument("--episodes", type=int, default=None, help="first N episodes of the split (default: all)")
     e.add_argument("--seed", type=int, default=0, help="seed of stochastic policies")
     e.add_argument("--json", default=None, help="write metrics and per-episode records here")
     e.add_argument("--num-envs", type=int, default=16, help="episodes run side by side")
@@ -454,12 +459,12 @@ def build_parser() -> argparse.ArgumentParser:
     dsub = d.add_subparsers(dest="data_command", required=True)
     ds = dsub.add_parser("stats", help="pedestrians per episode, episode length and speeds, beside the paper's")
     ds.add_argument("--dataset", default="synthetic", choices=["synthetic", "eth_ucy"])
-    ds.add_argument("--split", default="test", choices=["train", "test"])
+    ds.add_argument("--split", default="test", choices=["train", "val", "test"])
     ds.add_argument("--data-dir", default=None)
     ds.set_defaults(func=cmd_data_stats)
     dr = dsub.add_parser("reachability", help="offline episodes any robot with v <= v_max could solve: the SR ceiling")
     dr.add_argument("--dataset", default="synthetic", choices=["synthetic", "eth_ucy"])
-    dr.add_argument("--split", default="test", choices=["train", "test"])
+    dr.add_argument("--split", default="test", choices=["train", "val", "test"])
     dr.add_argument("--data-dir", default=None)
     dr.add_argument("--episodes", type=int, default=None, help="only the first N episodes of the split")
     dr.add_argument("--resolution", type=float, default=0.05, help="grid cell size (m)")

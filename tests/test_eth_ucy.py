@@ -252,7 +252,8 @@ def test_eth_time_base_matches_original_velocities(data_dir, tmp_path):
 @needs_data
 def test_sizes_and_names(test_set, train_set):
     rules = E.EpisodeRules()
-    assert len(test_set) == rules.num_test and len(train_set) == rules.num_train
+    assert len(test_set) == rules.num_test and len(E.load_manifest()["train"]) == rules.num_train
+    assert len(train_set) == 3627  # the manifest's train windows before each recording's val range
     ep = test_set[-1]
     assert ep.name == f"eth_ucy/test/zara2/{len([e for e in test_set.entries if e['scene'] == 'zara2']) - 1:04d}"
     assert ep.dataset == "eth_ucy" and test_set[0].name == "eth_ucy/test/eth/0000"
@@ -298,13 +299,16 @@ def test_episode_tracks_match_the_recording(data_dir, test_set):
         e, ep = test_set.entries[k], test_set[k]
         rec = recs[e["recording"]]
         assert ep.start_frame == e["start_frame"] == round(rec.step_to_frame(e["start_step"]))
-        w = rec.window(e["start_step"], ep.num_steps)
+        w = rec.window(e["start_step"], ep.num_steps, bounds=E.split_bounds(rec, "test"))
         np.testing.assert_array_equal(ep.human_positions, w["positions"])
-        np.testing.assert_array_equal(ep.human_goals, rec.goal[w["index"]])
-        np.testing.assert_array_equal(ep.human_pref_speed, rec.pref_speed[w["index"]])
-        # human_goals are the last recorded rows of the source file, also where the track ends beyond the window
+        np.testing.assert_array_equal(ep.human_goals, w["goals"])
+        np.testing.assert_array_equal(ep.human_pref_speed, w["pref_speed"])
+        # a track that starts inside the test range has as its goal the last recorded row of the source file, also
+        # where the track ends beyond the window
+        inside = [(j, i) for j, i in enumerate(w["index"]) if rec.start[i] >= E.split_bounds(rec, "test")[0]]
+        np.testing.assert_array_equal(ep.human_goals[[j for j, _ in inside]], rec.goal[[i for _, i in inside]])
         table = E.read_tracks(data_dir / rec.source)
-        for j, i in enumerate(w["index"][:5]):
+        for j, i in inside[:5]:
             rows = np.flatnonzero(table.ped == rec.ped_ids[i])
             np.testing.assert_array_equal(ep.human_goals[j], table.xy[rows[np.argmax(table.frame[rows])]])
 
@@ -379,3 +383,37 @@ def test_stats_table(data_dir):
     assert s["all"]["humans"][0] == min(s[sc]["humans"][0] for sc in E.SCENES)
     text = E.format_stats(s, "test")
     assert "HiCrowd" in text and "7.3" in text and all(sc in text for sc in E.SCENES)
+
+
+def test_val_is_the_time_disjoint_tail_of_each_train_range(eth_ucy_dir):
+    """Train and val share no time step of any recording; val holds at most 100 episodes per scene; a pedestrian's
+    online goal and speed come from its track inside the episode's split only."""
+    from collections import Counter
+
+    from crowdzoo.scenarios import get_episodes
+    from crowdzoo.scenarios.eth_ucy.manifest import VAL_PER_SCENE, split_bounds
+
+    train = get_episodes("eth_ucy", "train", data_dir=str(eth_ucy_dir))
+    val = get_episodes("eth_ucy", "val", data_dir=str(eth_ucy_dir))
+    test = get_episodes("eth_ucy", "test", data_dir=str(eth_ucy_dir))
+    assert len(test) == 500 and 0 < len(val) <= 5 * VAL_PER_SCENE
+    assert max(Counter(e["scene"] for e in val.entries).values()) <= VAL_PER_SCENE
+    last_train, first_val = {}, {}
+    for rec, first, last in train.step_ranges():
+        last_train[rec] = max(last_train.get(rec, -1), last)
+    for rec, first, last in val.step_ranges():
+        first_val[rec] = min(first_val.get(rec, 10**9), first)
+    assert all(last_train[r] < first_val[r] for r in first_val)
+    for split, eps in (("val", val), ("test", test), ("train", train)):
+        for i in range(0, len(eps), max(1, len(eps) // 40)):
+            e, entry = eps[i], eps.entries[i]
+            rec = eps._recordings[entry["recording"]]
+            lo, hi = split_bounds(rec, split)
+            w = rec.window(entry["start_step"], e.max_steps + 1)
+            for j, row in enumerate(w["index"]):
+                first, last = int(rec.start[row]), int(rec.start[row] + rec.length[row] - 1)
+                if first >= lo and last <= hi:  # wholly inside: the recorded goal and speed
+                    assert np.array_equal(e.human_goals[j], rec.goal[row]) and e.human_pref_speed[j] == rec.pref_speed[row]
+                else:  # the last position inside the split's range
+                    k = min(last, hi) - first
+                    assert np.array_equal(e.human_goals[j], rec.xy[rec.offset[row] + k])

@@ -92,7 +92,7 @@ def test_unknown_split():
         SyntheticEpisodes("validation")
     with pytest.raises(ValueError, match="valid datasets"):
         get_episodes("zara", "test")
-    assert set(SPLITS) == {"train", "test"}
+    assert set(SPLITS) == {"train", "val", "test"}
 
 
 def test_impossible_start_is_redrawn():
@@ -105,3 +105,13 @@ def test_impossible_start_is_redrawn():
         first = np.random.SeedSequence([flows.base_seed, 1, i]).generate_state(1)[0]
         redrawn += ep.seed != first
     assert redrawn > 0
+
+
+def test_val_split_has_its_own_seeds():
+    from crowdzoo.scenarios import get_episodes
+
+    val, test, train = (get_episodes("synthetic", s) for s in ("val", "test", "train"))
+    assert len(val) == 500
+    seeds = {e.seed for e in val[:50]}
+    assert not seeds & {e.seed for e in test[:50]} and not seeds & {e.seed for e in train[:50]}
+    assert val[3].name == "synthetic/val/0003"

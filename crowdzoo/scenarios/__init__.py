@@ -8,7 +8,7 @@ from crowdzoo.core.episode import Episode
 
 DATASETS = ("synthetic", "eth_ucy")
 """Valid values of the option `dataset`."""
-SPLITS = ("train", "test")
+SPLITS = ("train", "val", "test")
 
 
 def get_episodes(dataset: str, split: str = "test", *, data_dir=None, config=None) -> Sequence[Episode]:

@@ -10,9 +10,9 @@ The robot starts below the corridor and its goal lies above it: start and goal a
 regions on opposite sides of the flows, so that it must cross them and interact. The time limit is 3× the
 straight-line time (`WorldConfig.timeout_factor`).
 
-Sets: 3,000 training and 500 test episodes. Episode i of a split is generated from
+Sets: 3,000 training, 500 validation and 500 test episodes. Episode i of a split is generated from
 ``SeedSequence([base_seed, split_id, i])``, so the same test episodes serve every method on every machine, and
-train and test never share a seed.
+the splits never share a seed.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ import numpy as np
 from crowdzoo.config import DEFAULT, Config
 from crowdzoo.core.episode import Episode, straight_line_time_limit
 
-SPLITS = {"train": (0, 3000), "test": (1, 500)}
+SPLITS = {"train": (0, 3000), "val": (2, 500), "test": (1, 500)}
 """split -> (split id used in the seed, number of episodes)."""
 
 
@@ -76,7 +76,7 @@ def _group_offsets(rng: np.random.Generator, n: int, spread: float, spacing: flo
 def generate_episode(
     split: str, index: int, flows: SyntheticFlows = SyntheticFlows(), config: Config = DEFAULT
 ) -> Episode:
-    """Episode `index` of `split` ("train" or "test"), generated from its own seed.
+    """Episode `index` of `split` ("train", "val" or "test"), generated from its own seed.
 
     An impossible draw, where the robot would start within d_c of a pedestrian, is discarded and the episode is
     drawn again from ``SeedSequence([base_seed, split_id, index, attempt])``, attempt = 1, 2, ... — so the

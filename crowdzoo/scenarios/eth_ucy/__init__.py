@@ -52,15 +52,18 @@ Episodes (HiCrowd)
       faces its goal. Time limit: `straight_line_time_limit` with ``DEFAULT.robot.v_max`` and
       ``DEFAULT.world.timeout_factor`` (3×).
     - The whole window, steps 0 … max_steps, lies inside its split's time range of the recording.
-    - Sets: 5,000 training and 500 test episodes, split evenly over the five scenes. The test range of each
-      recording is its last 20 % in time (the same range as Social-GAN's ``raw/val`` files); training windows
-      lie entirely before it. Train and test therefore share no start frame and no (time, position) sample; a
-      pedestrian walking across the boundary appears in both, cut at it. Start frames are used in a seeded
+    - Sets: the manifest holds 5,000 training and 500 test windows, split evenly over the five scenes. The test
+      range of each recording is its last 20 % in time (the same range as Social-GAN's ``raw/val`` files);
+      training windows lie entirely before it. Train and test therefore share no start frame and no (time,
+      position) sample; a pedestrian walking across the boundary appears in both, cut at it. The validation
+      set is the last 20 % of each recording's train range (`split_bounds`, `time_split`): the manifest's
+      train windows wholly inside it, at most 100 per scene (476), while train keeps those wholly before it
+      (3,627); windows across the cut are in neither. Start frames are used in a seeded
       random order and repeat only once every start frame of the split has been used (UNIV's short test range
       holds fewer start frames than its 100 test episodes).
     - Pedestrians of an episode are those active at some step of its window; ``human_goals`` is each one's
-      last recorded position (its destination) and ``human_pref_speed`` its mean recorded speed (path length
-      over duration of the whole track).
+      last recorded position inside the episode's split (its destination) and ``human_pref_speed`` its mean
+      recorded speed there (path length over duration), so no split carries another's destinations.
 
 Manifest
     `build_manifest` writes only episode descriptors (scene, recording, start frame and step, robot start and
@@ -82,12 +85,16 @@ from crowdzoo.scenarios.eth_ucy.manifest import (
     MANIFEST_SEED,
     MANIFEST_VERSION,
     SPLITS,
+    VAL_FRACTION,
+    VAL_PER_SCENE,
     EpisodeRules,
     ManifestMismatchError,
     SceneGeometry,
     build_manifest,
     load_manifest,
     scene_geometry,
+    split_bounds,
+    time_split,
     write_manifest,
 )
 from crowdzoo.scenarios.eth_ucy.reading import SCENES, TrackTable, read_tracks
@@ -103,7 +110,7 @@ from crowdzoo.scenarios.eth_ucy.stats import PAPER_HUMANS_PER_EPISODE, format_st
 
 __all__ = [
     "CACHE_ENV_VAR", "DATASET", "MANIFEST_PATH", "MANIFEST_SEED", "MANIFEST_VERSION", "PAPER_HUMANS_PER_EPISODE",
-    "SCENES", "SPLITS", "EpisodeRules", "EthUcyEpisodes", "ManifestMismatchError", "Recording", "SceneGeometry",
+    "SCENES", "SPLITS", "VAL_FRACTION", "VAL_PER_SCENE", "split_bounds", "time_split", "EpisodeRules", "EthUcyEpisodes", "ManifestMismatchError", "Recording", "SceneGeometry",
     "TrackTable", "build_manifest", "cache_dir", "clear_memory_cache", "episodes", "format_stats", "load_manifest",
     "load_scene", "median_speed", "read_tracks", "resample_tracks", "scene_geometry", "stats", "write_manifest",
 ]

@@ -12,7 +12,8 @@ import numpy as np
 from crowdzoo.config import DEFAULT, Config
 from crowdzoo.scenarios.data_dir import find_eth_ucy_dir
 from crowdzoo.core.episode import Episode
-from crowdzoo.scenarios.eth_ucy.manifest import SPLITS, ManifestMismatchError, _check_entry, _check_scene, load_manifest
+from crowdzoo.scenarios.eth_ucy.manifest import (SPLITS, ManifestMismatchError, _check_entry, _check_scene,
+                                                 load_manifest, split_bounds, time_split)
 from crowdzoo.scenarios.eth_ucy.reading import SCENES
 from crowdzoo.scenarios.eth_ucy.recording import Recording, load_scene
 
@@ -67,7 +68,7 @@ class EthUcyEpisodes(Sequence[Episode]):
         e = self._entries[i]
         rec = self._recordings[e["recording"]]
         max_steps = int(round(e["time_limit"] / rec.dt))
-        w = rec.window(e["start_step"], max_steps + 1)
+        w = rec.window(e["start_step"], max_steps + 1, bounds=split_bounds(rec, self.split))
         start, goal = np.asarray(e["start"], float), np.asarray(e["goal"], float)
         d = goal - start
         scene_index = self._scene_index[i]
@@ -82,10 +83,15 @@ class EthUcyEpisodes(Sequence[Episode]):
 
 def episodes(split: str, data_dir: str | os.PathLike | None = None, *,
              manifest: str | os.PathLike | dict | None = None, config: Config = DEFAULT) -> EthUcyEpisodes:
-    """The ``"train"`` (5,000) or ``"test"`` (500) ETH-UCY episodes of the manifest, as a lazy sequence.
+    """The ``"train"``, ``"val"`` or ``"test"`` ETH-UCY episodes of the manifest, as a lazy sequence.
+
+    The manifest holds 5,000 train and 500 test windows. Val is the time-disjoint tail of each recording's train
+    range (`time_split`: 476 episodes, at most 100 per scene) and train keeps the windows before it (3,627); the
+    windows that straddle the cut are used by neither. A pedestrian's online goal and speed come only from its
+    track inside the episode's split (`Recording.window`).
 
     Args:
-        split: ``"train"`` or ``"test"``.
+        split: ``"train"``, ``"val"`` or ``"test"``.
         data_dir: The ETH-UCY folder (see `find_eth_ucy_dir`).
         manifest: A manifest dict or path; default the shipped one.
         config: Its ``world.dt`` must equal the manifest's dt.
@@ -101,7 +107,7 @@ def episodes(split: str, data_dir: str | os.PathLike | None = None, *,
     if abs(float(man["dt"]) - config.world.dt) > 1e-12:
         raise ValueError(f"the manifest was cut on dt = {man['dt']} s, config.world.dt is {config.world.dt} s")
     root = find_eth_ucy_dir(data_dir)
-    entries = man[split]
+    entries = man["train" if split == "val" else split]
     recordings: dict[str, Recording] = {}
     for scene in dict.fromkeys(e["scene"] for e in entries):
         if scene not in SCENES:
@@ -113,5 +119,7 @@ def episodes(split: str, data_dir: str | os.PathLike | None = None, *,
         if e["recording"] not in recordings:
             raise ManifestMismatchError(f"ETH-UCY scene {e['scene']!r}, {split} entry {k}: recording "
                                         f"{e['recording']!r} is not among {sorted(recordings)}")
-        _check_entry(e, recordings[e["recording"]], k, split)
+        _check_entry(e, recordings[e["recording"]], k, "train" if split == "val" else split)
+    if split != "test":
+        entries = time_split(entries, recordings, split)
     return EthUcyEpisodes(split, entries, recordings, config)

@@ -19,7 +19,16 @@ from crowdzoo.core.episode import straight_line_time_limit
 from crowdzoo.scenarios.eth_ucy.reading import _ANNOTATION_STEP_S, SCENES
 from crowdzoo.scenarios.eth_ucy.recording import Recording, load_scene
 
-SPLITS: tuple[str, ...] = ("train", "test")
+SPLITS: tuple[str, ...] = ("train", "val", "test")
+"""The episode sets. The manifest holds the train and test windows (`MANIFEST_SPLITS`); val is cut from the train
+windows by time (`time_split`)."""
+MANIFEST_SPLITS: tuple[str, ...] = ("train", "test")
+"""The splits the manifest cuts windows for; their index seeds the draws."""
+
+VAL_FRACTION = 0.2
+"""The last fraction of each recording's train range is the validation range (`time_split`)."""
+VAL_PER_SCENE = 100
+"""At most this many validation episodes per scene, evenly spaced in time: a val set of the test set's size."""
 
 MANIFEST_VERSION = 2
 """2: starts clear of pedestrians for `EpisodeRules.start_clear_time`. 1: clear of them at the first step only."""
@@ -133,6 +142,40 @@ def _split_range(rec: Recording, split: str, rules: EpisodeRules) -> tuple[int, 
     return (0, boundary - 1) if split == "train" else (boundary, rec.num_steps - 1)
 
 
+def split_bounds(rec: Recording, split: str, rules: EpisodeRules = EpisodeRules()) -> tuple[int, int]:
+    """Steps [first, last] (inclusive) of `rec` that belong to `split`: the test range is the recording's last
+    `EpisodeRules.test_fraction`, val the last `VAL_FRACTION` of what precedes it, train the rest."""
+    first, last = _split_range(rec, "test" if split == "test" else "train", rules)
+    if split == "test":
+        return first, last
+    cut = int(math.floor((1.0 - VAL_FRACTION) * (last + 1)))
+    return (cut, last) if split == "val" else (0, cut - 1)
+
+
+def time_split(entries: list[dict], recordings: dict[str, Recording], split: str,
+               rules: EpisodeRules = EpisodeRules()) -> list[dict]:
+    """The manifest's train windows that lie wholly inside `split`'s range ("train" or "val", `split_bounds`).
+
+    A window that straddles the cut belongs to neither, so train and val share no time step and no pedestrian
+    state. Val keeps at most `VAL_PER_SCENE` windows per scene, evenly spaced in manifest order.
+    """
+    out = []
+    for e in entries:
+        rec = recordings[e["recording"]]
+        lo, hi = split_bounds(rec, split, rules)
+        end = int(e["start_step"]) + int(round(e["time_limit"] / rec.dt))
+        if lo <= int(e["start_step"]) and end <= hi:
+            out.append(e)
+    if split != "val":
+        return out
+    kept = []
+    for scene in dict.fromkeys(e["scene"] for e in out):
+        mine = [e for e in out if e["scene"] == scene]
+        k = min(VAL_PER_SCENE, len(mine))
+        kept += [mine[int(j)] for j in np.unique(np.floor((np.arange(k) + 0.5) * len(mine) / k).astype(np.int64))]
+    return kept
+
+
 def _stride(rec: Recording) -> int:
     return int(round(float(_ANNOTATION_STEP_S) / rec.dt))
 
@@ -151,7 +194,7 @@ def _candidates(recs: Sequence[Recording], split: str, rules: EpisodeRules) -> l
 
 
 def _episode_seed(seed: int, split: str, scene: str, index: int) -> int:
-    ss = np.random.SeedSequence(entropy=seed, spawn_key=(SPLITS.index(split), SCENES.index(scene), index))
+    ss = np.random.SeedSequence(entropy=seed, spawn_key=(MANIFEST_SPLITS.index(split), SCENES.index(scene), index))
     return int(ss.generate_state(1, np.uint32)[0])
 
 
@@ -175,7 +218,7 @@ def _scene_entries(scene: str, recs: Sequence[Recording], split: str, count: int
         raise ValueError(f"ETH-UCY scene {scene!r}: no {split} start frame with "
                          f"{rules.min_humans_at_start} pedestrians present")
     order = np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=(
-        SPLITS.index(split), SCENES.index(scene), 2**31))).permutation(len(cands))
+        MANIFEST_SPLITS.index(split), SCENES.index(scene), 2**31))).permutation(len(cands))
     dt, d_c = recs[0].dt, config.world.collision_distance
     clear_steps = 1 + max(0, int(round(rules.start_clear_time / dt)))
     entries, cursor = [], 0

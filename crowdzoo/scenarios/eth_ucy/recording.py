@@ -100,12 +100,17 @@ class Recording:
         sl = slice(int(self.offset[i]), int(self.offset[i] + self.length[i]))
         return self.xy[sl], self.vel[sl]
 
-    def window(self, step: int, num_steps: int) -> dict[str, np.ndarray]:
+    def window(self, step: int, num_steps: int, bounds: tuple[int, int] | None = None) -> dict[str, np.ndarray]:
         """Dense arrays of steps ``step … step + num_steps − 1`` for the pedestrians active in them.
 
         Returns a dict with ``positions`` (T, N, 2) m, ``velocities`` (T, N, 2) m/s, ``active`` (T, N) bool,
         ``goals`` (N, 2) m, ``pref_speed`` (N,) m/s and ``index`` (N,) (rows of this recording's pedestrians),
         pedestrians ordered by first active step, then id.
+
+        With `bounds` (first, last step of a split, inclusive) a pedestrian's goal and preferred speed, which online
+        (ORCA) pedestrians walk by, come only from the part of its track inside them: the last position there and
+        the mean speed there. A track wholly inside keeps its recorded goal and speed; one that crosses into another
+        split would otherwise carry that split's destination.
         """
         T = int(num_steps)
         end = self.start + self.length
@@ -122,8 +127,20 @@ class Recording:
             pos[a - step : b - step, j] = self.xy[rows]
             vel[a - step : b - step, j] = self.vel[rows]
             act[a - step : b - step, j] = True
-        return {"positions": pos, "velocities": vel, "active": act, "goals": self.goal[idx].copy(),
-                "pref_speed": self.pref_speed[idx].copy(), "index": idx}
+        goals, pref = self.goal[idx].copy(), self.pref_speed[idx].copy()
+        if bounds is not None:
+            lo, hi = int(bounds[0]), int(bounds[1])
+            for j, i in enumerate(idx):
+                first, last = int(self.start[i]), int(end[i]) - 1
+                if first >= lo and last <= hi:
+                    continue
+                a, b = max(first, lo), min(last, hi)
+                rows = self.xy[int(self.offset[i]) + a - first : int(self.offset[i]) + b - first + 1]
+                goals[j] = rows[-1]
+                seg = np.linalg.norm(np.diff(rows, axis=0), axis=1)
+                pref[j] = float(seg.mean()) / self.dt if seg.size else float(np.linalg.norm(
+                    self.vel[int(self.offset[i]) + a - first]))
+        return {"positions": pos, "velocities": vel, "active": act, "goals": goals, "pref_speed": pref, "index": idx}
 
     def speeds(self) -> np.ndarray:
         """Speed |v| of every active sample. Shape: (M,), m/s."""
