@@ -28,7 +28,7 @@ def test_aggregate_definitions():
     m = aggregate(records)
     assert (m["SR"], m["CR"], m["TR"]) == (0.5, 0.25, 0.25)
     assert m["NT"] == pytest.approx(12.0)  # successes only
-    assert m["PL"] == pytest.approx((9 + 11 + 5) / 3)  # non-collision episodes
+    assert m["PL"] == pytest.approx((9 + 11) / 2)  # successes only, as NT
     assert m["MP"] == pytest.approx((0.8 + 1.2 + 0.4) / 3)  # episodes that saw someone
     assert m["FF"] == pytest.approx(50 / 570)  # pooled control steps
 

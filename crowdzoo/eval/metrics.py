@@ -3,15 +3,23 @@
 Per episode (`EpisodeRecord`) the evaluator records the outcome, the time, the path length, the minimum
 robot–pedestrian distance and the robot's speed at every control step. The aggregates (`aggregate`):
 
-- **SR** success rate: fraction of episodes that reach the goal.
-- **CR** collision rate: fraction of episodes that end in a collision (centre distance < d_c).
-- **TR** timeout rate: fraction of episodes truncated at the time limit. SR + CR + TR = 1.
-- **NT** navigation time (s): mean time to the goal, over successful episodes only (NaN if none).
-- **PL** path length (m): mean length of the robot's path, over non-collision episodes (NaN if none).
+- **SR** success rate: fraction of episodes that reach the goal, i.e. whose robot centre comes within
+  `WorldConfig.goal_radius` (0.3 m; the public HiCrowd code uses 0.5 m, which shortens every run by 0.2 m and
+  lets a robot hovering near the goal count as arrived) before a collision or the time limit.
+- **CR** collision rate: fraction of episodes that end in a collision (centre distance < d_c = 0.5 m).
+- **TR** timeout rate: fraction of episodes truncated at the time limit (3× the straight-line time).
+  SR + CR + TR = 1.
+- **NT** navigation time (s): mean time to the goal, over successful episodes only (NaN if none): a failed
+  episode has no time to the goal.
+- **PL** path length (m): mean length of the robot's path, over successful episodes only (NaN if none), as NT:
+  a timeout's path is as long as the time limit lets it be and a collision's as short as the crash makes it, so
+  neither measures how directly the robot reached its goal.
 - **MP** minimum proximity (m): mean over episodes of the smallest robot–pedestrian centre distance seen during
-  the episode (episodes that never see a pedestrian are left out; NaN if none).
+  the episode (episodes that never see a pedestrian are left out; NaN if none). A collision episode contributes
+  a distance below d_c.
 - **FF** freezing frequency: fraction of all control steps, pooled over episodes, at which the robot's speed is
-  below `WorldConfig.stop_speed` (0.05 m/s), i.e. at which it stands still.
+  below `WorldConfig.stop_speed` (0.05 m/s), i.e. at which it stands still. Pooling weights an episode by its
+  length, so a robot that stalls until the time limit counts more than one that stalls briefly and arrives.
 """
 
 from __future__ import annotations
@@ -65,7 +73,7 @@ def aggregate(records: list[EpisodeRecord]) -> dict[str, float]:
         "CR": outcome.count("collision") / n,
         "TR": outcome.count("timeout") / n,
         "NT": _mean(r.time for r in records if r.outcome == "success"),
-        "PL": _mean(r.path_length for r in records if r.outcome != "collision"),
+        "PL": _mean(r.path_length for r in records if r.outcome == "success"),
         "MP": _mean(r.min_distance for r in records),
         "FF": (sum(r.stopped_steps for r in records) / steps) if steps else float("nan"),
     }

@@ -82,7 +82,7 @@ class _Columns:
             "CR": self.collision[idx].sum(axis=1) / n,
             "TR": (~self.success & ~self.collision)[idx].sum(axis=1) / n,
             "NT": masked_mean(self.time, self.success),
-            "PL": masked_mean(self.path, ~self.collision),
+            "PL": masked_mean(self.path, self.success),
             "MP": masked_mean(self.min_distance, self.seen),
             "FF": ff,
         }
