@@ -481,6 +481,10 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command in ("eval", "rollout", "render", "figure", "train") and not getattr(args, "quiet", False):
+        from crowdzoo._jit import first_run_notice
+
+        first_run_notice()
     try:
         return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError, TypeError, HeadlessGLError) as exc:

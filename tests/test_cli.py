@@ -223,3 +223,13 @@ def test_compare_tests_two_runs_on_the_same_episodes(tmp_path, capsys):
     capsys.readouterr()
     assert main(["compare", str(a), str(c)]) == 2
     assert "differ in setting" in capsys.readouterr().err
+
+
+def test_a_first_run_says_it_compiles(tmp_path, monkeypatch, capsys):
+    """With no numba cache (a fresh machine), the first run prints one line before the silent compile."""
+    from crowdzoo import _jit
+
+    assert _jit.kernels_cached()  # the suite has compiled them
+    monkeypatch.setattr(_jit.os.path, "exists", lambda p: False)
+    assert _jit.first_run_notice() is True
+    assert "compiling numba kernels (first run only" in capsys.readouterr().err
