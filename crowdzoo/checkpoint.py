@@ -91,9 +91,14 @@ def load_checkpoint(path, *, kind: str, hint: str | None = None) -> tuple[dict, 
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # zip/pickle errors differ by torch version: report them all the same way
-        raise ValueError(
-            f"checkpoint {path} is corrupt or truncated, or not a torch file ({type(exc).__name__}: {exc}){extra}"
-        ) from exc
+        import pickle
+
+        if isinstance(exc, pickle.UnpicklingError):  # torch's message advises weights_only=False: never do that here
+            why = "it holds pickled objects, not only tensors and plain data as crowdzoo checkpoints do"
+        else:
+            first = (str(exc).strip().splitlines() or [""])[0].split(". ")[0][:160]
+            why = f"{type(exc).__name__}: {first}"
+        raise ValueError(f"checkpoint {path} is corrupt or truncated, or not a crowdzoo torch file ({why}){extra}") from None
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"checkpoint {path} is not a crowdzoo checkpoint (no '{CHECKPOINT_FORMAT}' header){extra}")
     if payload.get("version") != CHECKPOINT_VERSION:
