@@ -52,16 +52,16 @@ def stats(split: str, data_dir: str | os.PathLike | None = None, *,
 
 
 def format_stats(result: dict, split: str = "") -> str:
-    """A text table of `stats`, with HiCrowd's pedestrians per episode (5 / 7.3 / 22) next to it."""
-    head = (f"ETH-UCY {split} episodes".strip() + "\n"
-            f"{'scene':<7} {'episodes':>8}  {'peds/episode min/mean/max':>26}  {'peds at start':>16}  "
-            f"{'length s min/mean/max':>22}  {'median speed m/s':>16}")
-    rows = [head, "-" * len(head.splitlines()[-1])]
+    """A markdown table of `stats` (the style of every crowdzoo table), with HiCrowd's pedestrians per episode
+    (5 / 7.3 / 22) in a row of its own."""
+    rows = [f"ETH-UCY {split} episodes".replace("  ", " "),
+            "| scene | episodes | pedestrians / episode (min / mean / max) | at start (min / mean / max) | "
+            "time limit s (min / mean / max) | median speed m/s |",
+            "|---|---:|---|---|---|---:|"]
     for sc, s in result.items():
         h, a, ln = s["humans"], s["humans_at_start"], s["length_s"]
-        rows.append(f"{sc:<7} {s['episodes']:>8}  {h[0]:>8.0f} /{h[1]:>6.1f} /{h[2]:>6.0f}  "
-                    f"{a[0]:>4.0f} /{a[1]:>5.1f} /{a[2]:>3.0f}  {ln[0]:>6.1f} /{ln[1]:>6.1f} /{ln[2]:>6.1f}  "
-                    f"{s['median_speed']:>16.2f}")
+        rows.append(f"| {sc} | {s['episodes']} | {h[0]:.0f} / {h[1]:.1f} / {h[2]:.0f} | {a[0]:.0f} / {a[1]:.1f} / "
+                    f"{a[2]:.0f} | {ln[0]:.1f} / {ln[1]:.1f} / {ln[2]:.1f} | {s['median_speed']:.2f} |")
     p = PAPER_HUMANS_PER_EPISODE
-    rows.append(f"{'HiCrowd':<7} {'':>8}  {p[0]:>8} /{p[1]:>6} /{p[2]:>6}  (paper, pedestrians per episode)")
+    rows.append(f"| HiCrowd paper | – | {p[0]} / {p[1]} / {p[2]} | – | – | – |")
     return "\n".join(rows)
