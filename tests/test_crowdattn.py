@@ -203,18 +203,29 @@ def test_checkpoint_errors(tmp_path, net):
 
 
 def test_training_smoke_saves_and_loads(tmp_path):
+    import json
+
     from crowdzoo.train.crowdattn import main
 
+    out = tmp_path / "run"
     args = argparse.Namespace(dataset="synthetic", setting="offline", data_dir=None, backend="kinematic",
-                              transitions=120, seed=0, num_envs=2, out=str(tmp_path), eval_episodes=2, quiet=True)
+                              transitions=120, seed=0, num_envs=2, out=str(out), eval_episodes=2, quiet=True)
     assert main(args) == 0
-    path = tmp_path / "synthetic_offline.pt"
+    for name in ("policy.pt", "policy_last.pt", "policy.md", "curve.json", "curve.png", "train.json"):
+        assert (out / name).is_file(), name
+    path = out / "policy.pt"
     assert path.stat().st_size < 5e6
     blob = torch.load(path, weights_only=True)
     assert blob["kind"] == "crowdattn" and blob["meta"]["predictor"] == "constant velocity"
-    assert blob["meta"]["transitions"] >= 120
+    assert blob["meta"]["transitions"] == 120  # exactly the budget: 2 PPO updates of 2 envs × 30 steps
+    points = json.loads((out / "curve.json").read_text())["points"]
+    assert points[0]["gradient_steps"] == 0 and blob["meta"]["selected"]["gradient_steps"] > 0
+    summary = json.loads((out / "train.json").read_text())
+    assert summary["train_episodes"] >= 0 and summary["command"].startswith("crowdzoo train crowdattn ")
     pol = CrowdAttnPolicy(checkpoint=path)
     obs = random_obs(np.random.default_rng(6), 2)
     u = pol.act(obs)
     assert u.shape == (2, 2) and np.all(np.isfinite(u))
     assert np.all(u[:, 0] <= DEFAULT.robot.v_max) and np.all(np.abs(u[:, 1]) <= DEFAULT.robot.omega_max)
+    with pytest.raises(ValueError, match=r"not a multiple of 60 \(2 envs × 30 steps per PPO update\)"):
+        main(argparse.Namespace(**{**vars(args), "transitions": 100, "out": str(tmp_path / "odd")}))

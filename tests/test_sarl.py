@@ -178,17 +178,25 @@ def test_checkpoint_errors(tmp_path, net):
 
 
 def test_training_smoke_saves_and_loads(tmp_path):
+    import json
+
     from crowdzoo.train.sarl import main
 
+    out = tmp_path / "run"
     args = argparse.Namespace(dataset="synthetic", setting="online", data_dir=None, backend="kinematic",
-                              transitions=40, seed=0, num_envs=4, out=str(tmp_path), eval_episodes=1, quiet=True)
+                              transitions=40, seed=0, num_envs=4, out=str(out), eval_episodes=1, quiet=True)
     assert main(args) == 0
-    path = tmp_path / "synthetic_online.pt"
+    for name in ("policy.pt", "policy_last.pt", "policy.md", "curve.json", "curve.png", "train.json"):
+        assert (out / name).is_file(), name
+    path = out / "policy.pt"
     assert path.stat().st_size < 5e6
-    assert (tmp_path / "synthetic_online_curve.csv").read_text().startswith("transitions,success_rate")
     blob = torch.load(path, weights_only=True)
-    assert blob["kind"] == "sarl" and blob["meta"]["rl_transitions"] >= 40
-    assert blob["meta"]["curve"][0]["transitions"] == 0
+    assert blob["kind"] == "sarl" and blob["meta"]["rl_transitions"] == 40  # exactly the budget
+    assert blob["meta"]["command"] == ("crowdzoo train sarl --dataset synthetic --setting online --transitions 40 "
+                                       "--seed 0 --num-envs 4 --eval-episodes 1")
+    points = json.loads((out / "curve.json").read_text())["points"]
+    assert points[0]["transitions"] == 0 and points[0]["gradient_steps"] > 0  # the start: after imitation learning
+    assert points[-1]["transitions"] == 40 and blob["meta"]["selected"]["gradient_steps"] > 0
     pol = SARLPolicy(checkpoint=path)
     obs = random_obs(np.random.default_rng(4), 3)
     a = pol.act(obs)
@@ -196,3 +204,6 @@ def test_training_smoke_saves_and_loads(tmp_path):
     assert set(map(tuple, a)) <= set(map(tuple, pol.actions_np))
     for k, v in pol.model.state_dict().items():  # what was saved is what is loaded
         assert torch.equal(v, blob["state"][k])
+    with pytest.raises(ValueError, match="not a multiple of 4"):
+        main(argparse.Namespace(**{**vars(args), "transitions": 42, "out": str(tmp_path / "odd")}))
+    assert not (tmp_path / "odd").exists()

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -147,32 +149,48 @@ def test_sb3_adapter_separates_truncation_from_termination():
 
 
 # ------------------------------------------------------------------------------------------------ smoke runs
+def _best_index(points):
+    """SELECTION, written out: the best SR among trained points, then the lower NT, the latest on full ties."""
+    def nt(p):
+        return p["NT"] if p["NT"] is not None and np.isfinite(p["NT"]) else np.inf
+
+    trained = [i for i, p in enumerate(points) if p["gradient_steps"] > 0]
+    return max(trained, key=lambda i: (points[i]["SR"], -nt(points[i]), i))
+
+
 @pytest.mark.parametrize("algo", ["sac", "ppo"])
 def test_training_smoke_saves_a_loadable_policy(algo, tmp_path):
     summary = train(HiCrowdTrainOptions(algo=algo, out=str(tmp_path / algo), seed=3, **TINY))
     out = tmp_path / algo
-    assert summary["transitions"] >= TINY["transitions"]
-    for name in ("policy.pt", "policy_last.pt", "curve.json", "curve.png", "train.json"):
+    assert summary["transitions"] == TINY["transitions"]  # exactly the budget
+    for name in ("policy.pt", "policy_last.pt", "curve.json", "curve.png", "train.json", "policy.md"):
         assert (out / name).is_file(), name
-    assert any((out / "tb").iterdir())
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     events = EventAccumulator(str(out / "tb"))
     events.Reload()
     steps = [e.step for e in events.Scalars("train/episode_return")]
     assert steps and max(steps) > 0 and steps == sorted(steps)  # training episodes at their transition counts
+    assert [e.step for e in events.Scalars("heldout/SR")][0] == 0
+    if algo == "ppo":  # rsl-rl's logger, writing through the scaffold: the env's extras["episode"] and the losses
+        assert {"train/success", "train/collision", "loss/surrogate", "policy/action_std"} <= set(events.Tags()["scalars"])
+    else:  # SB3's own logger, beside the scaffold's scalars
+        sb3 = EventAccumulator(str(out / "tb" / "sac_1"))
+        sb3.Reload()
+        assert "train/actor_loss" in sb3.Tags()["scalars"]
     curve = json.loads((out / "curve.json").read_text())
-    # policy.pt keeps the best held-out point (latest wins ties), policy_last.pt the final weights
-    scores = [(p["success_rate"], p["return"]) for p in curve["points"]]
-    best = max(range(1, len(scores)), key=lambda i: (scores[i], i))  # never the untrained actor
-    assert summary["selected_at"] == curve["points"][best]["transitions"]
+    points = curve["points"]
+    assert points[0]["transitions"] == 0 and points[0]["gradient_steps"] == 0  # the untrained start
+    assert points[-1]["transitions"] == summary["transitions"]
+    assert [p["gradient_steps"] for p in points] == sorted(p["gradient_steps"] for p in points)
+    best = _best_index(points)
+    assert summary["selected_at"] == points[best]["transitions"] and summary["selected"]["gradient_steps"] > 0
     sel, meta = common.load_checkpoint(out / "policy.pt", kind="hicrowd")
-    last, _ = common.load_checkpoint(out / "policy_last.pt", kind="hicrowd")
-    assert meta["selected_at"] == summary["selected_at"]
+    last, last_meta = common.load_checkpoint(out / "policy_last.pt", kind="hicrowd")
+    assert meta["selected_at"] == summary["selected_at"] and meta["command"] == summary["command"]
     same = all(torch.equal(sel[k], last[k]) for k in sel)
-    assert same == (best == len(scores) - 1)
-    assert curve["transitions"][0] == 0 and curve["transitions"][-1] == summary["transitions"]
-    assert all(0.0 <= x <= 1.0 for x in curve["success_rate"]) and len(curve["return"]) == len(curve["transitions"])
+    assert same == (best == len(points) - 1)
+    assert all(0.0 <= x <= 1.0 for x in curve["SR"]) and len(curve["NT"]) == len(curve["transitions"])
     assert (out / "policy.pt").stat().st_size < 5_000_000
     pol = HiCrowdPolicy(checkpoint=out / "policy.pt")
     assert pol.meta["algo"] == algo and pol.meta["transitions"] == summary["transitions"]
@@ -180,6 +198,102 @@ def test_training_smoke_saves_a_loadable_policy(algo, tmp_path):
     a = pol.act(obs)
     assert a.shape == (3, 2) and np.all(np.isfinite(a))
     assert np.all(np.abs(pol.follow_points(obs)) <= DEFAULT.world.observation_radius)
+    # the curve is eval's episode loop with the deployable policy: the final point is `crowdzoo eval` of
+    # policy_last.pt on the held-out episodes
+    from crowdzoo.eval.runner import evaluate
+    from crowdzoo.scenarios import get_episodes
+
+    _, held = common.split_heldout(get_episodes("synthetic", "train"), TINY["eval_episodes"])
+    res = evaluate(HiCrowdPolicy(checkpoint=out / "policy_last.pt"), held, human_policy="orca")
+    for k in ("SR", "CR", "TR", "PL"):
+        assert res.metrics[k] == pytest.approx(points[-1][k], nan_ok=True), k
+    card = (out / "policy.md").read_text()
+    assert summary["command"] in card and "**kept**" in card and "policies/" not in card
+
+
+def test_sac_short_run_never_keeps_an_untrained_actor(tmp_path):
+    """The short-run bug: with learning_starts = transitions // 10 and a curve point every transitions / 10, the
+    first "trained" point came before SAC's first gradient step. Each point now carries the gradient steps
+    behind its weights (SB3 trains after an env step once num_timesteps > learning_starts), and policy.pt never
+    keeps a point without any, even when that point scores best."""
+    B, T = 4, 80
+    o = HiCrowdTrainOptions(transitions=T, num_envs=B, eval_episodes=2, eval_points=10, hidden=(16, 16),
+                            batch_size=16, quiet=True, out=str(tmp_path / "r"), seed=1)
+    assert o.resolved().learning_starts == T // 10 == 8  # the default that made the bug
+    summary = train(o)
+    points = json.loads((tmp_path / "r" / "curve.json").read_text())["points"]
+    ls = 8
+    for p in points:  # SB3's schedule: B gradient steps after each env step k with k > learning_starts
+        n = p["transitions"]
+        want = B * len([k for k in range(B, n + (B if n == T else 0), B) if k > ls])
+        assert p["gradient_steps"] == want, p
+    assert points[1]["transitions"] == 8 and points[1]["gradient_steps"] == 0  # the point the bug kept
+    assert summary["selected"]["gradient_steps"] > 0
+    # policy.pt differs from the untrained actor (SB3 seeds it: rebuilt with the same seed and spec)
+    common.seed_everything(1)
+    r = o.resolved()
+    env = make_hicrowd_env(B, setting="online", episodes=[empty_episode(limit=30.0)])
+    spec = _actor_spec(r, env, "tanh", "relu")
+    untrained = {f"net.{k}": v for k, v in sac_actor(make_sac(r, env), spec).state_dict().items()}
+    sel, _ = common.load_checkpoint(tmp_path / "r" / "policy.pt", kind="hicrowd")
+    assert sel.keys() == untrained.keys() and not all(torch.equal(sel[k], untrained[k]) for k in sel)
+    with pytest.raises(ValueError, match="no actor gradient step"):
+        HiCrowdTrainOptions(transitions=8, num_envs=4, learning_starts=8).resolved()
+
+
+def test_selection_rule():
+    from crowdzoo.train.scaffold import select
+
+    def pt(n, g, sr, nt):
+        return {"transitions": n, "gradient_steps": g, "SR": sr, "NT": nt}
+
+    # the untrained start and a point before the first gradient step score best, but are never kept
+    pts = [pt(0, 0, 0.9, 10.0), pt(300, 0, 0.9, 9.0), pt(600, 40, 0.5, 12.0), pt(900, 80, 0.6, 12.0)]
+    s = select(pts)
+    assert s.index == 3 and "no trained point beat the untrained start (SR 0.90, NT 10.0 s" in s.warning
+    assert "policy.pt keeps the best trained point (SR 0.60, NT 12.0 s at 900 transitions)" in s.warning
+    # ties on SR go to the lower NT, full ties to the latest; a trained point beating the start: no warning
+    pts = [pt(0, 0, 0.5, 10.0), pt(1, 1, 0.8, 11.0), pt(2, 2, 0.8, 10.5), pt(3, 3, 0.8, 10.5), pt(4, 4, 0.7, 9.0)]
+    s = select(pts)
+    assert s.index == 3 and s.warning is None
+    nan = float("nan")  # NT is NaN without successes: it ranks below any NT
+    assert select([pt(0, 0, 0.0, nan), pt(1, 1, 0.0, nan), pt(2, 2, 0.0, nan)]).index == 2
+    assert select([pt(0, 0, 0.0, nan), pt(1, 1, 0.2, 30.0), pt(2, 2, 0.2, nan)]).index == 1
+    # a trained start (SARL after imitation learning) may be kept, with the warning
+    s = select([pt(0, 100, 0.7, 10.0), pt(1, 110, 0.6, 9.0)])
+    assert s.index == 0 and s.warning.startswith("no trained point beat the start (") and "keeps the start" in s.warning
+    with pytest.raises(ValueError, match="nothing can be kept"):
+        select([pt(0, 0, 1.0, 5.0)])
+
+
+def test_run_folder_budget_and_crash(tmp_path, monkeypatch):
+    from crowdzoo.paths import policies_dir
+    from crowdzoo.train import scaffold
+
+    monkeypatch.chdir(tmp_path)
+    path = scaffold.run_folder("sarl", "eth_ucy", "online")
+    assert path.parent == Path("runs/sarl") and re.fullmatch(r"eth_ucy_online_\d{8}-\d{6}", path.name)
+    path.mkdir(parents=True)
+    assert scaffold.run_folder("sarl", "eth_ucy", "online").name.startswith(path.name)
+    with pytest.raises(ValueError, match="inside the shipped policies folder"):
+        scaffold.run_folder("hicrowd", "synthetic", "online", policies_dir() / "hicrowd" / "mine")
+    with pytest.raises(ValueError, match=r"--transitions 100 is not a multiple of 480 .*ask for 480$"):
+        scaffold.check_budget(100, 480, "16 envs × 30 steps per PPO update")
+    with pytest.raises(ValueError, match="ask for 960 or 1,440"):
+        scaffold.check_budget(1000, 480, "x")
+    assert scaffold.whole_units(100_000, 480) == 99_840
+    # a crash leaves a readable run folder and re-raises
+    eps = [empty_episode(limit=1.0) for _ in range(4)]
+    run = scaffold.TrainRun("hicrowd", dataset="synthetic", setting="online", transitions=8, unit=4, unit_text="4 envs",
+                            seed=0, eval_episodes=1, command="crowdzoo train hicrowd", label="x", out="crash",
+                            quiet=True, episodes=eps)
+    with pytest.raises(RuntimeError, match="boom"):
+        with run:
+            raise RuntimeError("boom")
+    failed = json.loads((tmp_path / "crash" / "train.json").read_text())
+    assert failed["status"] == "failed: RuntimeError: boom" and (tmp_path / "crash" / "curve.json").is_file()
+    with pytest.raises(ValueError, match="already holds a run"):
+        scaffold.run_folder("hicrowd", "synthetic", "online", "crash")
 
 
 def test_ppo_exported_actor_is_the_runner_mean(tmp_path):
@@ -199,33 +313,92 @@ def test_ppo_exported_actor_is_the_runner_mean(tmp_path):
     np.testing.assert_allclose(got, np.clip(mean, -spec["bound"], spec["bound"]), atol=1e-5)
 
 
-def test_training_is_deterministic_by_seed(tmp_path):
-    kw = {**TINY, "transitions": 48, "eval_points": 1}
-    a = train(HiCrowdTrainOptions(out=str(tmp_path / "a"), seed=5, **kw))
-    b = train(HiCrowdTrainOptions(out=str(tmp_path / "b"), seed=5, **kw))
-    sa, _ = common.load_checkpoint(tmp_path / "a" / "policy.pt", kind="hicrowd")
-    sb, _ = common.load_checkpoint(tmp_path / "b" / "policy.pt", kind="hicrowd")
-    assert sa.keys() == sb.keys()
-    for k in sa:
-        assert torch.equal(sa[k], sb[k]), k
-    assert a["final"]["return"] == b["final"]["return"]
+def test_rsl_rl_adapter_reports_episodes_in_extras():
+    """rsl-rl's extras convention: "time_outs" for bootstrapping, "episode" with the ended episodes' outcomes."""
+    from crowdzoo.envs.rsl_rl import RslRlVecEnv
+
+    env = make_hicrowd_env(2, setting="offline", episodes=[empty_episode(), empty_episode(pedestrian=True)])
+    venv = RslRlVecEnv(env)
+    env.reset(options={"episodes": [0, 1]})  # env 0 runs into its time limit; env 1 is run over
+    first = {}  # env -> the outcome of its first episode
+    for _ in range(3):
+        _, _, done, extras = venv.step(torch.tensor([[0.0, 3.0], [3.0, 0.0]]))
+        ep = extras["episode"]
+        assert (ep == {}) == (not done.any())
+        ended = torch.nonzero(done > 0).flatten()
+        if ep:
+            assert ep["success"].shape == ended.shape
+            assert torch.equal(extras["time_outs"][ended], ep["timeout"])  # timeouts bootstrap, nothing else
+            for j, b in enumerate(ended.tolist()):
+                first.setdefault(b, {k: v[j].item() for k, v in ep.items()})
+        assert torch.all(extras["time_outs"][done == 0] == 0)
+    assert first == {0: {"success": 0.0, "collision": 0.0, "timeout": 1.0},
+                     1: {"success": 0.0, "collision": 1.0, "timeout": 0.0}}
+
+
+def test_training_is_deterministic_by_seed_and_unperturbed_by_curve_points(tmp_path):
+    kw = {**TINY, "transitions": 48, "seed": 5}
+    a = train(HiCrowdTrainOptions(**{**kw, "out": str(tmp_path / "a"), "eval_points": 1}))
+    b = train(HiCrowdTrainOptions(**{**kw, "out": str(tmp_path / "b"), "eval_points": 1}))
+    c = train(HiCrowdTrainOptions(**{**kw, "out": str(tmp_path / "c"), "eval_points": 4}))
+    for name in ("policy.pt", "policy_last.pt"):
+        sa, _ = common.load_checkpoint(tmp_path / "a" / name, kind="hicrowd")
+        sb, _ = common.load_checkpoint(tmp_path / "b" / name, kind="hicrowd")
+        assert sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa), name
+    assert a["final"]["SR"] == b["final"]["SR"] and a["final"]["PL"] == b["final"]["PL"]
+    # more curve points, the same training: evaluation leaves the random generators as it found them
+    sa, _ = common.load_checkpoint(tmp_path / "a" / "policy_last.pt", kind="hicrowd")
+    sc, _ = common.load_checkpoint(tmp_path / "c" / "policy_last.pt", kind="hicrowd")
+    assert all(torch.equal(sa[k], sc[k]) for k in sa) and len(c["card_rows"]) and c["final"]["PL"] == a["final"]["PL"]
+
+
+def test_cost_flags_round_trip_through_the_cli():
+    import shlex
+
+    from crowdzoo.cli import _cost, build_parser
+    from crowdzoo.config import MPC_COSTS, mpc_cost
+    from crowdzoo.train.hicrowd import cost_flags
+
+    assert cost_flags(MPC_COSTS["paper"].to_record()) == []
+    assert cost_flags(MPC_COSTS["margin"].to_record()) == [("--cost", "margin")]
+    odd = mpc_cost("margin", lookahead=2.0, lookahead_weight=1.5)
+    assert cost_flags(odd.to_record()) == [("--cost", "margin"), ("--lookahead", 2.0), ("--lookahead-weight", 1.5)]
+    assert cost_flags({"safety": "nearest", "margin": 0.6}) == [("--cost", "nearest"), ("--margin", 0.6)]  # mpc_options
+    for cost in (*MPC_COSTS.values(), odd, mpc_cost(None, safety_weight=0.3), mpc_cost("lookahead", margin=0.7)):
+        words = ["train", "hicrowd"] + [str(w) for f in cost_flags(cost.to_record()) for w in f]
+        got = _cost(build_parser().parse_args(shlex.split(" ".join(words))))
+        assert (got or MPC_COSTS["paper"]) == cost
 
 
 def test_cli_train_runs(tmp_path, capsys):
-    from crowdzoo.cli import main
+    from crowdzoo.cli import build_parser, main
+    from crowdzoo.train.hicrowd import options_from_args
 
     rc = main(["train", "hicrowd", "--algo", "sac", "--transitions", "24", "--num-envs", "2", "--eval-episodes",
                "1", "--out", str(tmp_path / "cli"), "--quiet", "--setting", "offline", "--cost", "margin",
                "--prior", "carrot", "--lookahead", "2", "--lookahead-weight", "1.5"])
     assert rc == 0
     assert (tmp_path / "cli" / "policy.pt").is_file()
-    assert "policies/hicrowd/synthetic_offline.pt" in capsys.readouterr().out
+    printed = capsys.readouterr()
+    assert f"wrote {tmp_path / 'cli'}/" in printed.out and "policy.pt keeps the point" in printed.out
+    assert "policies/" not in printed.out + printed.err and "cp " not in printed.out  # never a shipped file
     pol = HiCrowdPolicy(checkpoint=tmp_path / "cli" / "policy.pt")  # the checkpoint carries its MPC and prior
     assert pol.meta["mpc_cost"] == {"preset": None, "safety": "nearest", "safety_weight": 0.1, "margin": 0.6,
                                     "margin_weight": 20.0, "lookahead": 2.0, "lookahead_weight": 1.5}
     assert (pol.mpc.safety, pol.mpc.safety_weight, pol.mpc.margin, pol.mpc.margin_weight) == ("nearest", 0.1, 0.6, 20.0)
     assert (pol.mpc.lookahead, pol.mpc.lookahead_weight) == (2.0, 1.5)
     assert pol.meta["actor_spec"]["prior"] == "carrot"
+    # the recorded command is the run's: parsed again, it gives the same options
+    command = pol.meta["command"]
+    assert command.startswith("crowdzoo train hicrowd --algo sac --dataset synthetic --setting offline "
+                              "--transitions 24 --seed 0 --num-envs 2 --eval-episodes 1 --prior carrot --cost margin")
+    args = build_parser().parse_args(command.split()[1:])
+    from crowdzoo.cli import _cost
+
+    args.mpc_cost = _cost(args)
+    again = options_from_args(args).resolved()
+    assert (again.cost, again.prior, again.transitions, again.num_envs, again.eval_episodes, again.setting) == (
+        pol.cost, "carrot", 24, 2, 1, "offline")
     capsys.readouterr()
     assert main(["train", "hicrowd", "--algo", "ppo", "--prior", "carrot", "--out", str(tmp_path / "p")]) == 2
     assert "--prior applies to SAC only" in capsys.readouterr().err
@@ -239,7 +412,14 @@ def test_cli_train_runs(tmp_path, capsys):
     assert "margin must be finite and ≥ 0" in capsys.readouterr().err
     assert main(["train", "sarl", "--cost", "lookahead", "--out", str(tmp_path / "x")]) == 2
     assert "--cost" in capsys.readouterr().err
+    assert main(["train", "hicrowd", "--transitions", "30", "--out", str(tmp_path / "odd")]) == 2
+    assert "not a multiple of 4 (4 envs stepped together)" in capsys.readouterr().err
+    from crowdzoo.paths import policies_dir
 
+    assert main(["train", "hicrowd", "--transitions", "8", "--out", str(policies_dir() / "hicrowd" / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "inside the shipped policies folder" in err and len(err.strip().splitlines()) == 1
+    assert not (policies_dir() / "hicrowd" / "x").exists()
 
 
 def test_cli_train_with_the_plan_prior(tmp_path):
@@ -259,6 +439,7 @@ def test_cli_train_with_the_plan_prior(tmp_path):
     assert obs.shape[1] == pol.obs_dim
     a = pol.act(obs)
     assert a.shape == (3, 2) and np.all(np.isfinite(a))
+
 
 # ------------------------------------------------------------------------------------------------ checkpoints
 def test_checkpoint_errors_name_the_file(tmp_path):
@@ -300,26 +481,28 @@ def test_heldout_split_never_overlaps():
 
 def test_time_heldout_shares_no_time_step_with_training(eth_ucy_dir, tmp_path):
     """`--heldout time` on ETH-UCY: every held-out window lies in the last 20 % of its recording's train range,
-    no training episode of that recording reaches into it, each recording gets its share, and the run records
-    the mode."""
+    no training episode of that recording reaches into it, and the run records the mode. (The train split ends
+    where the val split's time-disjoint tail begins, so the univ recordings' last 20 % hold few whole episodes:
+    five can be held out, ten cannot.)"""
     from crowdzoo.scenarios import get_episodes
 
     eps = get_episodes("eth_ucy", "train", data_dir=str(eth_ucy_dir))
-    tr, ho = common.split_heldout(eps, 100, "time")
-    again = common.split_heldout(eps, 100, "time")
+    tr, ho = common.split_heldout(eps, 5, "time")
+    again = common.split_heldout(eps, 5, "time")
     assert np.array_equal(tr.indices, again[0].indices) and np.array_equal(ho.indices, again[1].indices)
     ranges = eps.step_ranges()
-    assert len(ho) == 100 and not set(tr.indices) & set(ho.indices)
-    assert 0.6 * len(eps) < len(tr) < len(eps) - 100  # the episodes straddling each cut are dropped
-    for h in ho.indices:
-        rec, a, b = ranges[h]
-        for t in tr.indices:
-            r2, a2, b2 = ranges[t]
-            assert r2 != rec or b2 < a, (ranges[h], ranges[t])
-    scenes = ("eth", "hotel", "univ", "zara1", "zara2")
-    assert {sc: sum(eps[int(i)].scene == sc for i in ho.indices) for sc in scenes} == dict.fromkeys(scenes, 20)
+    assert len(ho) == 5 and not set(tr.indices) & set(ho.indices)
+    assert 0.6 * len(eps) < len(tr) < len(eps) - 5  # the episodes straddling each cut are dropped
+    recs = {r for r, _, _ in ranges}
+    for rec in recs:
+        lo = min(a for r, a, _ in ranges if r == rec)
+        hi = max(b for r, _, b in ranges if r == rec)
+        cut = hi - common.HELDOUT_TIME_FRACTION * (hi - lo)
+        assert all(ranges[h][1] >= cut for h in ho.indices if ranges[h][0] == rec)  # inside the window
+        assert all(ranges[t][2] < cut for t in tr.indices if ranges[t][0] == rec)  # training ends before it
+    assert len({ranges[h][0] for h in ho.indices}) == 5  # five recordings, one each (largest remainder)
     with pytest.raises(ValueError, match="fewer than its share"):
-        common.split_heldout(eps, 300, "time")
+        common.split_heldout(eps, 10, "time")
 
     from crowdzoo.cli import main
 
@@ -327,4 +510,20 @@ def test_time_heldout_shares_no_time_step_with_training(eth_ucy_dir, tmp_path):
     assert main(["train", "hicrowd", "--algo", "sac", "--dataset", "eth_ucy", "--data-dir", str(eth_ucy_dir),
                  "--transitions", "16", "--num-envs", "2", "--eval-episodes", "5", "--heldout", "time", "--quiet",
                  "--out", str(out)]) == 0
-    assert json.loads((out / "train.json").read_text())["options"]["heldout"] == "time"
+    summary = json.loads((out / "train.json").read_text())
+    assert summary["options"]["heldout"] == "time" and summary["heldout"]["mode"] == "time"
+    assert "--heldout time" in summary["command"] and "`--heldout time`" in (out / "policy.md").read_text()
+
+
+def test_a_checkpoint_with_pickled_objects_is_refused_without_torchs_advice(tmp_path):
+    """torch's weights-only error advises `weights_only=False`, which would run the file's code: crowdzoo never
+    passes that advice on."""
+    from fractions import Fraction
+
+    import torch
+
+    torch.save({"format": "crowdzoo-checkpoint", "obj": Fraction(1, 3)}, tmp_path / "evil.pt")
+    with pytest.raises(ValueError) as err:
+        common.load_checkpoint(tmp_path / "evil.pt", kind="hicrowd")
+    msg = str(err.value)
+    assert "pickled objects" in msg and "weights_only" not in msg and "\n" not in msg

@@ -6,6 +6,9 @@ trainer). The wrapped env must autoreset in the same step (crowdzoo's vector env
 
 Observation groups: "policy" (the actor's input) and "critic" (the same vector); select them in the runner's
 `obs_groups`. Actions from the policy are unbounded Gaussian samples; they are clipped to the env's action box.
+
+Episode statistics follow rsl-rl's extras convention: ``extras["episode"]`` holds, for the episodes that ended
+in the step, their ``success``, ``collision`` and ``timeout`` flags, which rsl-rl's `Logger` averages per update.
 """
 
 from __future__ import annotations
@@ -59,17 +62,27 @@ class RslRlVecEnv(VecEnv):
         self._obs = self._wrap(obs)
         extras = {
             "time_outs": torch.as_tensor(truncated & ~terminated, dtype=torch.float32, device=self.device),
-            "log": {},
+            "episode": self._episode_stats(infos, done),
         }
-        for key in ("goal", "collision", "timeout"):
-            if key in infos:
-                extras["log"][f"/episode_end/{key}"] = float(np.mean(infos[key]))
         return (
             self._obs,
             torch.as_tensor(np.asarray(reward, np.float32), device=self.device),
             torch.as_tensor(done, dtype=torch.float32, device=self.device),
             extras,
         )
+
+    @staticmethod
+    def _episode_stats(infos: dict, done: np.ndarray) -> dict:
+        """rsl-rl's ``extras["episode"]``: for the episodes that ended in this step, 1-D tensors of their outcome
+        flags ``success``, ``collision`` and ``timeout`` (0/1), or {} when none ended. rsl-rl's `Logger` averages
+        each over an update's rollout and logs it as ``Episode/<name>``."""
+        ended = np.flatnonzero(done)
+        if ended.size == 0:
+            return {}
+        final = infos.get("final_info", infos)
+        return {name: torch.as_tensor(np.asarray(final[key])[ended], dtype=torch.float32)
+                for name, key in (("success", "goal"), ("collision", "collision"), ("timeout", "timeout"))
+                if key in final}
 
     def close(self) -> None:
         self.venv.close()

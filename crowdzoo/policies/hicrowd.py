@@ -90,9 +90,8 @@ def default_checkpoint(dataset: str, setting: str) -> Path:
 
 
 def train_command(dataset: str, setting: str) -> str:
-    return (f"make it with `crowdzoo train hicrowd --algo sac --dataset {dataset} --setting {setting} "
-            f"--out runs/hicrowd/{dataset}_{setting}` and copy its policy.pt to "
-            f"{default_checkpoint(dataset, setting)}, or pass checkpoint=PATH")
+    return (f"train one with `crowdzoo train hicrowd --algo sac --dataset {dataset} --setting {setting}` and pass "
+            "checkpoint=RUN/policy.pt (RUN: the folder it prints)")
 
 
 def check_actor_spec(spec: dict) -> dict:

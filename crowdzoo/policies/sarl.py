@@ -320,8 +320,8 @@ def load_checkpoint(path: str | Path | None, method: str, dataset: str, setting:
     if setting not in SETTINGS:
         raise ValueError(f"setting must be one of {list(SETTINGS)}, got {setting!r}")
     p = Path(path) if path is not None else default_checkpoint(method, dataset, setting)
-    hint = (f"train it with `crowdzoo train {method} --dataset {dataset} --setting {setting}` (writes "
-            f"policies/{method}/{dataset}_{setting}.pt) or pass checkpoint=PATH")
+    hint = (f"train one with `crowdzoo train {method} --dataset {dataset} --setting {setting}` and pass "
+            "checkpoint=RUN/policy.pt (RUN: the folder it prints)")
     state, meta = _load(p, kind=method, hint=hint)
     return state, meta, p
 

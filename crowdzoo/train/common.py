@@ -1,30 +1,25 @@
-"""Training helpers shared by crowdzoo's trainers (HiCrowd here; SARL and CrowdAttn reuse them).
-
-Nothing here knows a method. What it offers:
+"""Training helpers below the scaffold (`crowdzoo.train.scaffold.TrainRun` uses them; nothing here knows a method).
 
 - `seed_everything`, `torch_threads`: determinism by seed, one torch thread by default (2 shared cores);
 - `split_heldout`, `EpisodeView`: a held-out subset of the *train* split for learning curves (never the test
   set): evenly spaced episodes, or (`mode="time"`, recorded data) episodes from the end of each recording's
   train range that share no time step with any training episode;
-- `evaluate_heldout`: run each held-out episode once in a crowdzoo vector env and return success rate and
-  return (any env with crowdzoo's `infos`: `goal`, `collision`, `timeout`; SAME_STEP autoreset);
-- `LearningCurve`: points (transitions, success rate, return) -> JSON + PNG
-  (`crowdzoo.viz.figures.learning_curve_figure`) + TensorBoard scalars;
 - `tensorboard_writer`, `progress_bar`: logging with lazy imports;
 - `EpisodeTracker`, `SB3VecEnv`: episode returns, and a stable-baselines3 `VecEnv` adapter of any crowdzoo
   Gymnasium vector env (terminated vs truncated reach SB3 as `infos[i]["TimeLimit.truncated"]` with
   `infos[i]["terminal_observation"]`);
 - `save_checkpoint`, `load_checkpoint`: re-exported from `crowdzoo.checkpoint`.
+
+The held-out curve itself runs through eval's one episode loop (`crowdzoo.eval.runner.evaluate`), called by the
+scaffold.
 """
 
 from __future__ import annotations
 
-import json
 import os
 import random
 import time
-from collections.abc import Callable, Sequence
-from pathlib import Path
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -153,50 +148,6 @@ def split_heldout(episodes: Sequence, num_heldout: int, mode: str = "spread") ->
     return EpisodeView(episodes, before), EpisodeView(episodes, np.sort(np.concatenate(held)))
 
 
-def evaluate_heldout(env, act: Callable[[np.ndarray], np.ndarray], *, max_env_steps: int = 100_000) -> dict:
-    """Run every episode of `env`'s episode set once, env i on episode i, and summarise.
-
-    Args:
-        env: a crowdzoo Gymnasium vector env with `num_envs == len(its episode set)`, SAME_STEP autoreset and
-            per-env `infos` arrays `goal`, `collision`, `timeout` (e.g. `crowdzoo.vector_env(...)` or the HiCrowd
-            decision env built with `episodes=held_out`).
-        act: deterministic policy, observations (B, D) -> actions (B, A).
-        max_env_steps: safety stop (env steps).
-
-    Returns:
-        {"success_rate", "collision_rate", "timeout_rate", "return", "return_std", "length", "episodes"}: rates
-        in [0, 1], the mean and std of the undiscounted episode return, the mean episode length in env steps.
-    """
-    B = env.num_envs
-    obs, _ = env.reset(options={"episodes": np.arange(B)})
-    ret = np.zeros(B)
-    length = np.zeros(B, np.int64)
-    running = np.ones(B, bool)
-    outcome = np.full(B, "", dtype=object)
-    for _ in range(max_env_steps):
-        obs, reward, terminated, truncated, infos = env.step(act(obs))
-        ret += np.where(running, reward, 0.0)
-        length += running
-        final = infos.get("final_info", infos)
-        ended = running & (terminated | truncated)
-        for b in np.flatnonzero(ended):
-            outcome[b] = "success" if final["goal"][b] else ("collision" if final["collision"][b] else "timeout")
-        running &= ~ended
-        if not running.any():
-            break
-    else:
-        raise RuntimeError(f"held-out evaluation did not finish within {max_env_steps} env steps")
-    return {
-        "success_rate": float(np.mean(outcome == "success")),
-        "collision_rate": float(np.mean(outcome == "collision")),
-        "timeout_rate": float(np.mean(outcome == "timeout")),
-        "return": float(ret.mean()),
-        "return_std": float(ret.std()),
-        "length": float(length.mean()),
-        "episodes": int(B),
-    }
-
-
 # ---------------------------------------------------------------------------------------------------- logging
 
 
@@ -231,44 +182,6 @@ def tensorboard_writer(log_dir: str | os.PathLike | None):
         warnings.warn("tensorboard is not installed; no TensorBoard logs are written (pip install tensorboard)")
         return _NoWriter()
     return SummaryWriter(log_dir=str(log_dir), flush_secs=30)
-
-
-class LearningCurve:
-    """Held-out evaluation points against training transitions."""
-
-    def __init__(self, label: str, writer=None):
-        self.label = label
-        self.writer = writer or _NoWriter()
-        self.points: list[dict] = []
-
-    def add(self, transitions: int, result: dict, wall_time: float | None = None) -> None:
-        """Record `result` (an `evaluate_heldout` dict) at `transitions` and log it to TensorBoard."""
-        point = {"transitions": int(transitions), **result}
-        if wall_time is not None:
-            point["wall_time_s"] = float(wall_time)
-        self.points.append(point)
-        for key in ("success_rate", "collision_rate", "timeout_rate", "return"):
-            if key in result:
-                self.writer.add_scalar(f"heldout/{key}", result[key], int(transitions))
-
-    def as_dict(self) -> dict:
-        """{"transitions": [...], "success_rate": [...], "return": [...], "return_std": [...], ...}."""
-        keys = ("transitions", "success_rate", "collision_rate", "timeout_rate", "return", "return_std")
-        out = {k: [p[k] for p in self.points if k in p] for k in keys}
-        out["points"] = self.points
-        return out
-
-    def save(self, json_path, png_path=None, *, title: str | None = None) -> None:
-        """Write the curve as JSON and (when it has points) as a PNG."""
-        json_path = Path(json_path)
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps({"label": self.label, **self.as_dict()}, indent=1, allow_nan=True))
-        if png_path is not None and self.points:
-            from crowdzoo.viz.figures import learning_curve_figure
-
-            d = self.as_dict()
-            curve = {k: d[k] for k in ("transitions", "success_rate", "return", "return_std")}
-            learning_curve_figure({self.label: curve}, png_path, title=title)
 
 
 class EpisodeTracker:
@@ -383,47 +296,3 @@ def arg(args, name: str, default):
     """`args.name`, or `default` where the command line left it out (None)."""
     v = getattr(args, name, None)
     return default if v is None else v
-
-
-def split_train(dataset: str, data_dir, eval_episodes: int, config=None, mode: str = "spread"):
-    """(training episodes, held-out episodes): `split_heldout` of the train split with `eval_episodes` (at most
-    half of it) held out."""
-    from crowdzoo.config import DEFAULT
-    from crowdzoo.scenarios import get_episodes
-
-    eps = get_episodes(dataset, "train", data_dir=data_dir, config=config or DEFAULT)
-    return split_heldout(eps, max(1, min(int(eval_episodes), len(eps) // 2)), mode)
-
-
-class RunSetup:
-    """What every `crowdzoo train METHOD` run reads off its arguments, checked once.
-
-    Attributes: dataset, setting, transitions, seed, num_envs, log (print or no-op with --quiet), stem (output
-    path without suffix: `<out>/<dataset>_<setting>`), train and heldout (episode views of the train split),
-    heldout_mode (`--heldout`) and heldout_flag (its command-line form, "" for the default).
-    """
-
-    def __init__(self, args, method: str, *, settings, default_transitions: int, default_num_envs: int,
-                 default_eval_episodes: int, config=None):
-        from crowdzoo.paths import policies_dir
-
-        self.dataset, self.setting = args.dataset, args.setting
-        if self.setting not in settings:
-            raise ValueError(f"setting must be one of {list(settings)}, got {self.setting!r}")
-        if getattr(args, "backend", "kinematic") not in (None, "kinematic"):
-            raise ValueError(f"{method} trains in the kinematic world only (--backend kinematic)")
-        self.transitions = int(arg(args, "transitions", default_transitions))
-        if self.transitions < 1:
-            raise ValueError(f"--transitions must be positive, got {self.transitions}")
-        self.seed = int(arg(args, "seed", 0))
-        self.num_envs = int(arg(args, "num_envs", default_num_envs))
-        quiet = bool(getattr(args, "quiet", False))
-        self.log = (lambda *a, **k: None) if quiet else (lambda *a, **k: print(*a, **k, flush=True))
-        out = Path(arg(args, "out", policies_dir() / method))
-        out.mkdir(parents=True, exist_ok=True)
-        self.stem = out / f"{self.dataset}_{self.setting}"
-        self.heldout_mode = check_heldout_mode(arg(args, "heldout", "spread"))
-        self.heldout_flag = "" if self.heldout_mode == "spread" else f" --heldout {self.heldout_mode}"
-        self.train, self.heldout = split_train(self.dataset, getattr(args, "data_dir", None),
-                                               arg(args, "eval_episodes", default_eval_episodes), config,
-                                               self.heldout_mode)

@@ -11,28 +11,26 @@
   value coefficient 0.5, max grad norm 0.5; a fixed learning rate of 3e-4 instead of CrowdNav++'s 4e-5, which
   learns too slowly for a CPU budget (rsl-rl's adaptive-KL schedule made the policy collapse and recover in turn
   in trial runs); entropy coefficient 0.005.
-* Episodes: the train split minus the last `--eval-episodes` (held out for the learning curve: SR and return of
-  the deterministic policy vs transitions).
+* Budget: exactly `--transitions` (a multiple of the 16 envs × 30 steps of one PPO update), trained in one
+  ``runner.learn`` call; rsl-rl's logger is the scaffold's (`crowdzoo.train.ppo`).
 
-The checkpoint keeps the best learning-curve point (`crowdzoo.train.sarl.SELECTION`). Outputs in `--out`
-(default `policies/crowdattn/`): ``<dataset>_<setting>.pt`` (the actor's weights + metadata),
-``…_curve.csv`` and ``…_curve.png``.
+The rest is the trainer scaffold's (`crowdzoo.train.scaffold.TrainRun`): the held-out slice (`--eval-episodes`,
+default 20, of the train split), the curve (the deterministic `CrowdAttnPolicy` of the current actor through
+`crowdzoo.eval.runner.evaluate`), the kept point (`crowdzoo.train.scaffold.SELECTION`) and the run folder
+``runs/crowdattn/<dataset>_<setting>_<time>/`` (`--out`).
 """
 
 from __future__ import annotations
 
-import contextlib
-import io
-import time
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from crowdzoo.config import DEFAULT, Config
 from crowdzoo.core.observation import split_observation
+from crowdzoo.humans import SETTINGS
 from crowdzoo.policies.crowdattn import (
     GRU_HIDDEN,
     HEAD_DIMS,
@@ -41,12 +39,12 @@ from crowdzoo.policies.crowdattn import (
     CrowdAttnPolicy,
     velocity_to_control,
 )
-from crowdzoo.policies.sarl import save_checkpoint
-from crowdzoo.train.common import RunSetup
-from crowdzoo.train.sarl import SELECTION, SETTINGS, heldout_eval, score, write_curve
+from crowdzoo.train import scaffold
+from crowdzoo.train.common import arg
 
 DEFAULT_TRANSITIONS = 100_000
-"""PPO transitions when `--transitions` is not given (the paper trains 5×10^5 per dataset × setting here)."""
+"""PPO transitions when `--transitions` is not given, rounded to whole PPO updates (99,840 with 16 envs); the
+paper trains 5×10^5 per dataset × setting."""
 DEFAULT_NUM_ENVS = 16
 """CrowdNav++: 16 parallel envs."""
 DEFAULT_EVAL_EPISODES = 20
@@ -191,83 +189,75 @@ def policy_from_actor(actor, cfg: CrowdAttnConfig, config: Config = DEFAULT) -> 
     return CrowdAttnPolicy(net=net, config=config)
 
 
-def main(args) -> int:
-    from rsl_rl.runners import OnPolicyRunner
+def _card_rows(cfg: CrowdAttnConfig, B: int) -> list[tuple[str, str]]:
+    ppo = ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in PPO.items() if k != "class_name")
+    return [
+        ("method", "CrowdAttn (Liu et al., ICRA 2023): human–human self-attention, robot–human attention, GRU, tanh "
+                   f"heads {list(HEAD_DIMS)}; separate actor and critic (`crowdzoo/policies/crowdattn.py`)"),
+        ("trajectory predictor", f"constant velocity ({cfg.pred_steps} future positions every {cfg.pred_interval:g} s); "
+                                 "the paper's GST predictor is not available to crowdzoo"),
+        ("action", "holonomic velocity in the robot frame → v = norm, ω = turning angle / dt, clipped "
+                   "(`velocity_to_control`)"),
+        ("PPO", f"rsl-rl-lib 5 `OnPolicyRunner`, {B} envs × {STEPS_PER_ENV} steps per update: {ppo}"),
+        ("reward (training)", "CrowdNav++'s: +10 goal, −20 collision, discomfort within 0.25 m gap, 2 × goal progress, "
+                              "predicted-intrusion penalty −20/2^(k+1) (`crowdnav_pp_reward`)"),
+    ]
 
+
+def train(args, config: Config = DEFAULT, cfg: CrowdAttnConfig = CrowdAttnConfig()) -> dict:
+    """One CrowdAttn training run of `crowdzoo train crowdattn` arguments `args`; returns its summary."""
     import crowdzoo
     from crowdzoo.envs.rsl_rl import RslRlVecEnv
+    from crowdzoo.train import ppo
 
-    torch.set_num_threads(1)
-    config = DEFAULT
-    cfg = CrowdAttnConfig()
-    run = RunSetup(args, "crowdattn", settings=SETTINGS, default_transitions=DEFAULT_TRANSITIONS,
-                   default_num_envs=DEFAULT_NUM_ENVS, default_eval_episodes=DEFAULT_EVAL_EPISODES, config=config)
-    dataset, setting, transitions, seed, B = run.dataset, run.setting, run.transitions, run.seed, run.num_envs
-    log, stem, train_eps, held = run.log, run.stem, run.train, run.heldout
-    torch.manual_seed(seed)
-    np.random.seed(seed)
-
-    venv = crowdzoo.vector_env(B, episodes=train_eps, human_policy=SETTINGS[setting], config=config)
-    venv.reset(seed=seed)
-    env = RslRlVecEnv(HolonomicCrowdEnv(venv, cfg))
-    env.seed(seed)
+    scaffold.check_kinematic(args, "crowdattn")
+    B = int(arg(args, "num_envs", DEFAULT_NUM_ENVS))
     train_cfg = runner_config(cfg)
-    sink = io.StringIO()
-    with contextlib.redirect_stdout(sink):
-        runner = OnPolicyRunner(env, train_cfg, log_dir=None, device="cpu")
-    per_it = B * STEPS_PER_ENV
-    iterations = max(1, -(-transitions // per_it))
-    chunk = max(1, iterations // CURVE_POINTS)
-    curve = []
-    best = {"score": None, "transitions": 0, "state": None}
-    t0 = time.time()
+    per = ppo.per_iteration(B, train_cfg)
+    transitions = (scaffold.whole_units(DEFAULT_TRANSITIONS, per) if getattr(args, "transitions", None) is None
+                   else int(args.transitions))
+    seed = int(arg(args, "seed", 0))
+    run = scaffold.TrainRun(
+        "crowdattn", dataset=args.dataset, setting=args.setting, transitions=transitions, unit=per,
+        unit_text=f"{B} envs × {STEPS_PER_ENV} steps per PPO update", seed=seed,
+        eval_episodes=int(arg(args, "eval_episodes", DEFAULT_EVAL_EPISODES)), eval_points=CURVE_POINTS,
+        heldout=arg(args, "heldout", "spread"), out=getattr(args, "out", None), data_dir=getattr(args, "data_dir", None),
+        config=config, quiet=bool(getattr(args, "quiet", False)), command=scaffold.command_from_args("crowdattn", args, transitions),
+        label="CrowdAttn", options={"num_envs": B, "steps_per_env": STEPS_PER_ENV, "ppo": dict(PPO),
+                                    "attn": cfg.to_dict()},
+    )
+    with run:
+        venv = crowdzoo.vector_env(B, episodes=run.train, human_policy=SETTINGS[run.setting], config=config)
+        venv.reset(seed=seed)
+        env = RslRlVecEnv(HolonomicCrowdEnv(venv, cfg))
+        env.seed(seed)
+        runner = None
 
-    def evaluate_point(n: int) -> None:
-        pol = policy_from_actor(runner.alg.get_policy(), cfg, config)
-        res = heldout_eval(pol, held, SETTINGS[setting], config)
-        res = {"transitions": n, **res, "wall_s": round(time.time() - t0, 1)}
-        curve.append(res)
-        if best["score"] is None or score(res) >= best["score"]:
-            best.update(score=score(res), transitions=n, state={
-                k: v.detach().clone() for k, v in runner.alg.get_policy().state_dict().items()})
-        log(f"[{n:>8d} transitions] held-out SR {res['success_rate']:.3f} CR {res['collision_rate']:.3f} "
-            f"TR {res['timeout_rate']:.3f} return {res['return']:.2f} ({res['wall_s']:.0f} s)")
+        def deploy():  # the deterministic policy of the current actor
+            return policy_from_actor(runner.alg.get_policy(), cfg, config)
 
-    log(f"CrowdAttn {dataset}/{setting}: PPO, {iterations} iterations × {per_it} transitions ({B} envs)")
-    evaluate_point(0)
-    done_it = 0
-    while done_it < iterations:
-        n = min(chunk, iterations - done_it)
-        with contextlib.redirect_stdout(sink if getattr(args, "quiet", False) else io.StringIO()):
-            runner.learn(n)
-        runner.current_learning_iteration += 1
-        done_it += n
-        evaluate_point(done_it * per_it)
-    wall = time.time() - t0
-    meta = {
-        "selected_at": best["transitions"],
-        "selection": SELECTION,
-        "attn": cfg.to_dict(),
-        "hidden_dims": list(HEAD_DIMS),
-        "rnn_hidden": GRU_HIDDEN,
-        "activation": "tanh",
-        "predictor": "constant velocity",
-        "dataset": dataset,
-        "setting": setting,
-        "seed": seed,
-        "transitions": done_it * per_it,
-        "num_envs": B,
-        "ppo": {k: v for k, v in PPO.items() if k != "class_name"},
-        "steps_per_env": STEPS_PER_ENV,
-        "reward": "crowdnav++",
-        "wall_time_s": round(wall, 1),
-        "curve": curve,
-        "heldout": run.heldout_mode,
-        "command": f"crowdzoo train crowdattn --dataset {dataset} --setting {setting} --transitions {transitions} "
-                   f"--seed {seed}{run.heldout_flag}",
-    }
-    path = save_checkpoint(f"{stem}.pt", "crowdattn", best["state"], meta)
-    write_curve(curve, stem, f"CrowdAttn {dataset}/{setting}",
-                tb_dir=None if getattr(args, "out", None) is None else stem.parent / f"tb_{dataset}_{setting}")
-    log(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB) after {wall:.0f} s; curve in {stem}_curve.csv")
+        def state():
+            return {k: v.detach().clone() for k, v in runner.alg.get_policy().state_dict().items()}
+
+        def on_iteration(n: int, stats: dict) -> None:
+            run.advance(n)
+            if run.due(n):
+                run.point(n, deploy, gradient_steps=ppo.gradient_steps(train_cfg, n // per), state=state)
+
+        runner = ppo.make_runner(env, train_cfg, writer=run.writer, on_iteration=on_iteration)
+        run.point(0, deploy, gradient_steps=0, state=state)
+        iterations = transitions // per
+        runner.learn(iterations)
+        run.train_episodes = runner.logger.episodes
+        meta = {
+            "attn": cfg.to_dict(), "hidden_dims": list(HEAD_DIMS), "rnn_hidden": GRU_HIDDEN, "activation": "tanh",
+            "predictor": "constant velocity", "num_envs": B, "ppo": {k: v for k, v in PPO.items() if k != "class_name"},
+            "steps_per_env": STEPS_PER_ENV, "reward": "crowdnav++",
+        }
+        return run.finish(state(), kind="crowdattn", meta=meta, rows=_card_rows(cfg, B),
+                          final=(deploy, ppo.gradient_steps(train_cfg, iterations)))
+
+
+def main(args) -> int:
+    scaffold.report(train(args))
     return 0

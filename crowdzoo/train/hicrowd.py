@@ -3,56 +3,47 @@
     crowdzoo train hicrowd --algo sac|ppo --dataset synthetic|eth_ucy --setting offline|online
         [--lambda-f X] [--transitions N] [--seed S] [--num-envs B] [--out DIR] [--eval-episodes E]
         [--heldout spread|time]
-        [--prior goal|carrot|plan|none] [--cost paper|nearest|margin|lookahead]
+        [--prior goal|carrot|plan|none] [--prior-anchor W] [--cost paper|nearest|margin|lookahead]
         [--safety all|nearest] [--safety-weight W] [--margin M] [--margin-weight K] [--lookahead S]
         [--lookahead-weight W]
 
 A transition is one high-level decision (`crowdzoo.envs.hicrowd.HiCrowdDecisionEnv`: a follow point, then 10
 MPC control steps). SAC uses HiCrowd's settings (`SACConfig`: γ 0.99, batch 256, learning rates 3e-4 actor,
-1e-3 critic, 1e-3 entropy temperature, 100k transitions) and one gradient step per transition. The episodes
-come from the *train* split; E evenly spaced episodes of it are held out for the learning curve (success rate
-and return of the deterministic policy, measured every transitions/10 and at the end), never the test set.
-On ETH-UCY those can share pedestrians with training episodes; ``--heldout time`` holds out the end of each
-recording's train range instead and trains only on the episodes before it (`common.split_heldout`).
+1e-3 critic, 1e-3 entropy temperature, 100k transitions) and one gradient step per transition.
 
-The run folder (`--out`, default runs/hicrowd/<dataset>_<setting>_<algo>_seed<S>) receives:
-    policy.pt      the actor at the best learning-curve point (`SELECTION`; plain tensors + metadata; what
-                   `crowdzoo eval --policy hicrowd --checkpoint` reads); policy_last.pt the final actor
-    curve.json     the learning curve;  curve.png its figure
-    train.json     settings, wall time and transitions per second
-    tb/            TensorBoard logs (held-out curve, training episodes, losses)
-Copy policy.pt to policies/hicrowd/<dataset>_<setting>.pt to make it the default of `--policy hicrowd`.
+Everything around the learner is the trainer scaffold's (`crowdzoo.train.scaffold.TrainRun`): the held-out
+slice of the train split, the curve (the deployable `HiCrowdPolicy` of the current actor, run on the held-out
+episodes through `crowdzoo.eval.runner.evaluate`), the kept point (`crowdzoo.train.scaffold.SELECTION`), the
+run folder ``runs/hicrowd/<dataset>_<setting>_<time>/`` and its model card. The libraries' own extension
+points carry the rest: SAC is `HiCrowdSAC` (an SB3 `SAC` subclass) with an SB3 callback (`_CurveCallback`) and
+SB3's TensorBoard logger (``tb/sac_1``); PPO is rsl-rl's runner with the scaffold's logger
+(`crowdzoo.train.ppo`).
 
 Deterministic by seed on one torch thread (the default; `torch.set_num_threads(1)`).
 """
 
 from __future__ import annotations
 
-import contextlib
-import io
-import json
 import math
-import time
-from dataclasses import asdict, dataclass, field
-from pathlib import Path
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
 from crowdzoo.config import DEFAULT, MPC_COSTS, Config, MPCCost, mpc_cost
 from crowdzoo.envs.hicrowd import SETTINGS, make_hicrowd_env
-from crowdzoo.policies.hicrowd import CHECKPOINT_KIND, actor_follow_points, actor_state, build_actor
-from crowdzoo.train import common
+from crowdzoo.policies.hicrowd import CHECKPOINT_KIND, HiCrowdPolicy, actor_state, build_actor
+from crowdzoo.train import scaffold
 
 ALGOS = ("sac", "ppo")
-SELECTION = ("best held-out success rate, ties broken by return, over the learning-curve points after the "
-             "initial one (latest wins ties); policy_last.pt keeps the final weights")
-"""Which weights policy.pt keeps (as `crowdzoo.train.sarl.SELECTION`): the held-out slice is train-split
-episodes, never the test set."""
 
 
 @dataclass
 class HiCrowdTrainOptions:
-    """Everything a HiCrowd training run depends on (the CLI fills the first block; tests shrink the rest)."""
+    """Everything a HiCrowd training run depends on (the CLI fills the first block; tests shrink the rest).
+
+    Where a default departs from the paper or was chosen by a sweep, `docs/experiments.md` ("Training recipes")
+    gives the runs behind it.
+    """
 
     algo: str = "sac"
     """"sac" (stable-baselines3, the paper's) or "ppo" (rsl-rl-lib 5)."""
@@ -62,30 +53,31 @@ class HiCrowdTrainOptions:
     lambda_follow: float | None = None
     """λ_f; default `RewardConfig.lambda_follow`."""
     transitions: int | None = None
-    """Training transitions (decisions); default `SACConfig.transitions` (100k)."""
+    """Training transitions (decisions), a multiple of the collection unit (`unit`); default
+    `SACConfig.transitions` (100k), rounded to whole PPO updates for PPO."""
     seed: int = 0
     num_envs: int | None = None
     """Envs stepped together; default 4 (SAC) or 16 (PPO)."""
     out: str | None = None
+    """The run folder; default runs/hicrowd/<dataset>_<setting>_<YYYYmmdd-HHMMSS> (`scaffold.run_folder`)."""
     eval_episodes: int = 50
-    """Held-out train-split episodes per learning-curve point."""
+    """Held-out train-split episodes per curve point."""
     heldout: str = "spread"
     """How the held-out slice is cut (`crowdzoo.train.common.split_heldout`): "spread" (evenly spaced) or "time"
     (ETH-UCY: the end of each recording's train range, sharing no time step with the training episodes)."""
     eval_points: int = 10
-    """Learning-curve points after the initial one (every transitions / eval_points)."""
+    """Curve points after the start (every transitions / eval_points, and at the end)."""
     data_dir: str | None = None
     backend: str = "kinematic"
     quiet: bool = False
     config: Config = DEFAULT
 
     hidden: tuple[int, ...] = (128, 128)
-    """Hidden layers of the actor and the critic(s). The paper does not give them; 128×128 takes 7.7 ms per SAC
-    gradient step on one core against 14 ms for 256×256, which is what brings 100k transitions near 20 minutes."""
+    """Hidden layers of the actor and the critic(s) (the paper gives none; 128×128 for CPU speed)."""
     batch_size: int | None = None
     """SAC minibatch; default `SACConfig.batch_size` (256)."""
     learning_starts: int | None = None
-    """SAC: random-action transitions before learning; default min(1000, transitions // 10)."""
+    """SAC: random-action transitions before the first gradient step; default min(1000, transitions // 10)."""
     buffer_size: int | None = None
     """SAC replay capacity; default the number of transitions."""
     ppo_steps_per_env: int = 32
@@ -97,29 +89,30 @@ class HiCrowdTrainOptions:
     ppo_init_std: float = 1.0
     """PPO: initial std (m) of the Gaussian follow point."""
     ent_coef_init: float = 0.01
-    """SAC: initial entropy temperature α, then tuned (lr 1e-3, SB3's target entropy −2). The paper does not give
-    it. SB3's default of 1.0 pays far more for entropy than a decision earns (≤ 1 m of progress), and a
-    tanh-squashed Gaussian has the most entropy at a pre-tanh mean of 0: the actor first unlearns its goal prior
-    and aims at the robot itself (held-out success 0.64 -> 0.24 over the first 10k transitions)."""
+    """SAC: initial entropy temperature α, then tuned (lr 1e-3, SB3's target entropy −2). Small, because SB3's
+    default of 1.0 pays more for entropy than a decision earns and pulls the actor off its prior."""
     actor_warmup: int = 0
-    """SAC: transitions (after the random ones) in which only the critics and α learn and the actor keeps its
-    initial weights. With the goal prior the untrained actor is about as good as the MPC baseline, and its first
-    updates against a fresh critic lower the held-out success (0.64 -> 0.32 at 10k on synthetic online). A 10k
-    warm-up only postponed that dip (0.64 at 10k, 0.44 at 20k, against 0.46 without), so the default is 0."""
+    """SAC: transitions after the random ones in which the actor's learning rate is 0 while the critics and α
+    learn (at most transitions // 5)."""
     prior: str = "goal"
-    """SAC actor prior (`crowdzoo.policies.hicrowd.prior_offset`): "goal" learns a residual on aiming at the goal
-    (capped at 4 m), "carrot" on aiming at least 1 m ahead towards it, "plan" on the space-time planner's point
-    (`crowdzoo.control.planner`, `PlannerConfig` defaults; the observations carry that point), "none" learns the
-    follow point from scratch. PPO always uses "none"."""
+    """SAC actor prior (`crowdzoo.policies.hicrowd.prior_offset`): the actor learns a residual on aiming at the goal
+    ("goal", capped at 4 m), at least 1 m ahead towards it ("carrot"), at the space-time planner's point ("plan",
+    `PlannerConfig` defaults; the observations carry that point), or the follow point from scratch ("none"). PPO
+    always uses "none"."""
     prior_anchor: float = 0.0
-    """SAC with a prior: weight (per m²) of an L2 anchor that pulls the deterministic follow point towards the
-    prior's point, w · mean ‖f(s) − p(s)‖² over each actor minibatch, added to SAC's actor loss (the critics and α
-    are untouched). 0 is plain SAC. A residual policy needs it where the prior is already good: without it the
-    actor's first updates, against critics fitted on random follow points, fall far below its prior (ETH-UCY
-    online, carrot prior: held-out success 0.68 -> 0.35-0.48 over the first 10k transitions)."""
+    """SAC with a prior: weight w (per m²) of an L2 anchor w · mean ‖f(s) − p(s)‖² between the deterministic follow
+    point and the prior's, added to SAC's actor loss on each actor minibatch (the critics and α are untouched);
+    0 is plain SAC. It keeps a good prior from being unlearned against critics fitted on random follow points."""
     cost: MPCCost = MPC_COSTS["paper"]
     """The MPC's safety cost in training (`crowdzoo.config.MPCCost`), recorded in the checkpoint for deployment."""
     torch_threads: int = 1
+
+    def unit(self) -> tuple[int, str]:
+        """(transitions collected at once, in words): B envs (SAC) or B envs × S steps (one PPO update)."""
+        if self.algo == "ppo":
+            return self.num_envs * self.ppo_steps_per_env, (f"{self.num_envs} envs × {self.ppo_steps_per_env} "
+                                                            "decisions per PPO update")
+        return self.num_envs, f"{self.num_envs} envs stepped together"
 
     def resolved(self) -> "HiCrowdTrainOptions":
         if self.algo not in ALGOS:
@@ -132,15 +125,17 @@ class HiCrowdTrainOptions:
             cfg = cfg.replace(reward=cfg.reward.replace(lambda_follow=float(o.lambda_follow)))
         o.config = cfg
         o.lambda_follow = cfg.reward.lambda_follow
-        o.transitions = int(o.transitions if o.transitions is not None else cfg.sac.transitions)
-        if o.transitions < 1:
-            raise ValueError(f"transitions must be ≥ 1, got {o.transitions}")
         o.num_envs = int(o.num_envs or (4 if o.algo == "sac" else 16))
         if o.num_envs < 1:
             raise ValueError(f"num_envs must be ≥ 1, got {o.num_envs}")
+        unit, unit_text = o.unit()
+        o.transitions = (scaffold.whole_units(cfg.sac.transitions, unit) if o.transitions is None
+                         else scaffold.check_budget(o.transitions, unit, unit_text))
         if o.eval_episodes < 1 or o.eval_points < 1:
             raise ValueError("eval_episodes and eval_points must be ≥ 1")
-        common.check_heldout_mode(o.heldout)
+        from crowdzoo.train.common import check_heldout_mode
+
+        check_heldout_mode(o.heldout)
         o.batch_size = int(o.batch_size or cfg.sac.batch_size)
         o.learning_starts = int(o.learning_starts if o.learning_starts is not None
                                 else min(1000, o.transitions // 10))
@@ -150,6 +145,11 @@ class HiCrowdTrainOptions:
         if o.actor_warmup < 0:
             raise ValueError(f"actor_warmup must be ≥ 0, got {o.actor_warmup}")
         o.actor_warmup = min(int(o.actor_warmup), max(0, o.transitions // 5))
+        if o.algo == "sac" and not (o.transitions > o.learning_starts
+                                    and o.transitions >= o.learning_starts + o.actor_warmup):
+            raise ValueError(f"SAC would take no actor gradient step in {o.transitions} transitions (learning starts "
+                             f"after {o.learning_starts}, the actor after {o.learning_starts + o.actor_warmup}); "
+                             "train for more transitions")
         if not (o.ent_coef_init > 0 and math.isfinite(o.ent_coef_init)):
             raise ValueError(f"ent_coef_init must be a positive number, got {o.ent_coef_init}")
         if o.prior not in PRIORS:
@@ -160,24 +160,155 @@ class HiCrowdTrainOptions:
             raise ValueError("prior_anchor needs --algo sac and a prior (goal, carrot or plan) to anchor to")
         if o.algo == "ppo":
             o.prior = "none"
-        o.out = o.out or f"runs/hicrowd/{o.dataset}_{o.setting}_{o.algo}_seed{o.seed}"
         return o
 
 
-# ---------------------------------------------------------------------------------------------------- envs
+# ---------------------------------------------------------------------------------------------------- the command
 
 
-def _envs(o: HiCrowdTrainOptions):
-    """(training env on the train split minus the held-out slice, held-out env with one env per episode,
-    the training episodes)."""
-    from crowdzoo.scenarios import get_episodes
+def cost_flags(record) -> list[tuple[str, object]]:
+    """The ``crowdzoo train hicrowd`` flags of an MPC cost: a recorded ``{"preset": name or None, **fields}``
+    (`MPCCost.to_record`), an older checkpoint's bare fields (``mpc_options``), an `MPCCost` or None. A named
+    preset is ``--cost NAME`` (nothing for the default, paper); an unnamed cost is ``--cost`` of the preset it
+    differs least from plus one flag per differing field."""
+    cost = mpc_cost(record or None)
+    name = cost.preset
+    if name is not None:
+        return [] if name == "paper" else [("--cost", name)]
+    mine = cost.to_dict()
 
-    episodes = get_episodes(o.dataset, "train", data_dir=o.data_dir, config=o.config)
-    train_eps, held_out = common.split_heldout(episodes, o.eval_episodes, o.heldout)
-    kw = dict(setting=o.setting, cost=o.cost, config=o.config, backend=o.backend,
-              max_humans_observed=o.config.world.max_humans_observed, planner=_planner(o))
-    env = make_hicrowd_env(o.num_envs, episodes=train_eps, **kw)
-    return env, make_hicrowd_env(len(held_out), episodes=held_out, **kw), train_eps
+    def differing(preset: str) -> list[str]:
+        ref = MPC_COSTS[preset].to_dict()
+        return [k for k in mine if mine[k] != ref[k]]
+
+    nearest = min(MPC_COSTS, key=lambda k: len(differing(k)))  # the first preset wins ties
+    flags: list[tuple[str, object]] = [] if nearest == "paper" else [("--cost", nearest)]
+    return flags + [(f"--{k.replace('_', '-')}", mine[k] if isinstance(mine[k], str) else float(mine[k]))
+                    for k in differing(nearest)]
+
+
+CLI_FIELDS = ("algo", "dataset", "setting", "lambda_follow", "transitions", "seed", "num_envs", "out",
+              "eval_episodes", "heldout", "data_dir", "backend", "quiet", "prior", "prior_anchor", "cost")
+"""`HiCrowdTrainOptions` fields the command line sets; the others are set in code only."""
+
+
+def command_line(raw: HiCrowdTrainOptions, o: HiCrowdTrainOptions) -> str:
+    """The ``crowdzoo train hicrowd ...`` line of options `raw` (as given) and `o` (resolved)."""
+    d = HiCrowdTrainOptions()
+    flags: list[tuple[str, object]] = [("--algo", o.algo), ("--dataset", o.dataset), ("--setting", o.setting),
+                                       ("--transitions", o.transitions), ("--seed", o.seed)]
+    if raw.num_envs is not None:
+        flags.append(("--num-envs", o.num_envs))
+    if o.eval_episodes != d.eval_episodes:
+        flags.append(("--eval-episodes", o.eval_episodes))
+    if o.heldout != d.heldout:
+        flags.append(("--heldout", o.heldout))
+    if o.lambda_follow != DEFAULT.reward.lambda_follow:
+        flags.append(("--lambda-f", float(o.lambda_follow)))
+    if o.algo == "sac" and o.prior != d.prior:
+        flags.append(("--prior", o.prior))
+    if o.prior_anchor != d.prior_anchor:
+        flags.append(("--prior-anchor", float(o.prior_anchor)))
+    flags += cost_flags(o.cost)
+    if o.data_dir is not None:
+        flags.append(("--data-dir", str(o.data_dir)))
+    if o.backend != d.backend:
+        flags.append(("--backend", o.backend))
+    return scaffold.command_line("hicrowd", flags)
+
+
+def code_only(raw: HiCrowdTrainOptions) -> list[str]:
+    """The options `raw` sets away from their defaults that no command-line flag sets ("hidden=(16, 16)", ...)."""
+    d = HiCrowdTrainOptions()
+    out = [f"{f.name}={getattr(raw, f.name)!r}" for f in fields(raw)
+           if f.name not in CLI_FIELDS and f.name != "config" and getattr(raw, f.name) != getattr(d, f.name)]
+    if raw.config.replace(reward=raw.config.reward.replace(lambda_follow=DEFAULT.reward.lambda_follow)) != DEFAULT:
+        out.append("config≠DEFAULT")
+    return out
+
+
+# ---------------------------------------------------------------------------------------------------- the card
+
+
+def _algorithm(opts: dict) -> str:
+    hidden = "×".join(str(h) for h in opts["hidden"])
+    if opts["algo"] == "ppo":
+        return (f"PPO (rsl-rl-lib 5 `OnPolicyRunner`): {opts['num_envs']} envs × {opts['ppo_steps_per_env']} "
+                f"decisions per update, {opts['ppo_epochs']} epochs × {opts['ppo_minibatches']} minibatches, "
+                f"lr {opts['ppo_learning_rate']:g}, entropy {opts['ppo_entropy_coef']:g}, initial std "
+                f"{opts['ppo_init_std']:g}, {hidden} ELU MLPs")
+    warm = f", then {opts['actor_warmup']} with the actor frozen" if opts.get("actor_warmup") else ""
+    return (f"SAC (stable-baselines3), `HiCrowdSAC`: γ 0.99, batch {opts['batch_size']}, lr 3e-4 actor / 1e-3 "
+            f"critic / 1e-3 entropy, initial α {opts.get('ent_coef_init', 0.01):g}, one gradient step per "
+            f"transition, {opts['num_envs']} envs, {hidden} ReLU MLPs, {opts['learning_starts']} random transitions "
+            f"first{warm}")
+
+
+def _prior(opts: dict) -> str:
+    if opts.get("prior") == "goal":
+        return ("residual on the goal prior (`prior: goal`): follow point = 5 m · tanh(net(obs) + atanh(p/5)), p the "
+                "goal capped at 4 m; the untrained actor aims where the MPC baseline does")
+    if opts.get("prior") == "carrot":
+        return ("residual on the carrot prior (`prior: carrot`): follow point = 5 m · tanh(net(obs) + atanh(p/5)), p "
+                "towards the goal at its distance clipped to [1, 4] m; the untrained actor aims the MPC 1 m ahead "
+                "near the goal, so that it drives through the goal instead of hovering outside its radius")
+    if opts.get("prior") == "plan":
+        from crowdzoo.control.planner import PlannerConfig
+
+        c = PlannerConfig()
+        return ("residual on the space-time plan prior (`prior: plan`): follow point = 5 m · tanh(net(obs) + "
+                f"atanh(p/5)), p where `SpaceTimePlanner` (`crowdzoo/control/planner.py`: {c.horizon:g} s ahead in "
+                f"{c.step:g} s steps on {c.cell * 100:g} cm cells, clearance {c.clearance:g} m + {c.growth:g} m/s · t "
+                f"from each observed pedestrian's constant-velocity prediction) has the robot after {c.follow_time:g} s, "
+                "the carrot where the goal is closer than that or no position stays clear; the observation carries p "
+                "in two more entries, and the deployed policy computes it itself once per decision")
+    return "the network's output clipped to the ±5 m square (`prior: none`): it starts from no knowledge of the goal"
+
+
+def _actor(opts: dict) -> str:
+    text = _prior(opts)
+    w = float(opts.get("prior_anchor") or 0.0)
+    if w > 0:
+        text += (f"; anchored to the prior (`--prior-anchor {w:g}`): SAC's actor loss gains "
+                 f"{w:g} · mean ‖f − p‖² (m²) over each minibatch")
+    return text
+
+
+def _mpc(record) -> str:
+    """The card's MPC line for a cost record (`MPCCost.to_record`), older bare fields (``mpc_options``) or None."""
+    c = mpc_cost(record or None)
+    name = f"the `{c.preset}` cost" if c.preset else "an unnamed cost"
+    flags = " ".join(f"{f} {v:g}" if isinstance(v, float) else f"{f} {v}" for f, v in cost_flags(c)) or "default"
+    who = "the nearest pedestrian" if c.safety == "nearest" else "each observed pedestrian"
+    text = f"{name} (`crowdzoo.config.MPCCost`, flags: {flags}; recorded in the checkpoint): per step {who} costs "
+    text += f"{c.safety_weight:g}·exp(d_c − d)"
+    if c.margin > 0 and c.margin_weight > 0:
+        text += f" + {c.margin_weight:g}·max(0, {c.margin:g} m − d)"
+    if c.lookahead > 0:
+        whose = "the worst pedestrian's" if c.safety == "nearest" else "each pedestrian's"
+        text += (f"; each plan is also charged, as one more horizon step (weight {c.lookahead_weight:g}), for that "
+                 f"term at {whose} closest approach over the {c.lookahead:g} s after the horizon, the robot going on "
+                 "straight at its last speed")
+    return text
+
+
+def card_rows(opts: dict) -> list[tuple[str, str]]:
+    """The HiCrowd lines of a run's model card, from its recorded options (train.json's ``options``; older runs'
+    ``mpc_options`` in place of ``cost`` are read too)."""
+    cost = opts.get("cost", opts.get("mpc_cost", opts.get("mpc_options")))
+    return [
+        ("algorithm", _algorithm(opts)),
+        ("actor", _actor(opts)),
+        ("MPC", _mpc(cost)),
+        ("reward", "r_goal (+10 on arrival, −10 on a collision, which ends the episode) + 1·r_dist (m of progress) "
+                   "+ λ_f·r_follow (seconds spent following a goal-compatible flow), each summed over the 10 control "
+                   f"steps of a decision (`RewardConfig`); λ_f = {opts['lambda_follow']:g}"),
+        ("action", "a follow point in the robot frame, in the square ±r_obs = ±5 m, held fixed in the world for 10 "
+                   "control steps of the sampling MPC"),
+    ]
+
+
+# ---------------------------------------------------------------------------------------------------- envs, meta
 
 
 def _planner(o: HiCrowdTrainOptions):
@@ -189,6 +320,13 @@ def _planner(o: HiCrowdTrainOptions):
     return PlannerConfig()
 
 
+def _train_env(o: HiCrowdTrainOptions, episodes):
+    """The decision env of the training episodes."""
+    return make_hicrowd_env(o.num_envs, episodes=episodes, setting=o.setting, cost=o.cost, config=o.config,
+                            backend=o.backend, max_humans_observed=o.config.world.max_humans_observed,
+                            planner=_planner(o))
+
+
 def _actor_spec(o: HiCrowdTrainOptions, env, output: str, activation: str) -> dict:
     spec = {"obs_dim": int(env.single_observation_space.shape[0]), "hidden": [int(h) for h in o.hidden],
             "activation": activation, "output": output, "bound": float(env.follow_bound), "prior": o.prior}
@@ -197,139 +335,122 @@ def _actor_spec(o: HiCrowdTrainOptions, env, output: str, activation: str) -> di
     return spec
 
 
-def _meta(o: HiCrowdTrainOptions, spec: dict, transitions: int, wall: float) -> dict:
-    from crowdzoo import __version__
-
-    return {
-        "method": "hicrowd", "algo": o.algo, "dataset": o.dataset, "setting": o.setting,
-        "lambda_follow": float(o.lambda_follow), "transitions": int(transitions), "seed": int(o.seed),
-        "num_envs": int(o.num_envs), "wall_time_s": float(wall), "actor_spec": spec,
-        "prior": o.prior, "mpc_cost": o.cost.to_record(), "max_humans_observed": int(o.config.world.max_humans_observed),
-        "crowdzoo_version": __version__,
-    }
+def _options_record(o: HiCrowdTrainOptions) -> dict:
+    d = {k: v for k, v in asdict(o).items() if k not in ("config", "cost")}
+    d["hidden"] = list(o.hidden)
+    d["cost"] = o.cost.to_record()
+    return d
 
 
-class _Run:
-    """Bookkeeping shared by both algorithms: progress bar, TensorBoard, learning curve, timings."""
+def _meta(o: HiCrowdTrainOptions, spec: dict) -> dict:
+    """The checkpoint metadata HiCrowdPolicy reads (the scaffold adds the run's)."""
+    return {"algo": o.algo, "lambda_follow": float(o.lambda_follow), "num_envs": int(o.num_envs),
+            "actor_spec": spec, "prior": o.prior, "mpc_cost": o.cost.to_record(),
+            "max_humans_observed": int(o.config.world.max_humans_observed)}
 
-    def __init__(self, o: HiCrowdTrainOptions, eval_env):
-        self.o = o
-        self.out = Path(o.out)
-        self.out.mkdir(parents=True, exist_ok=True)
-        self.writer = common.tensorboard_writer(self.out / "tb")
-        label = f"{o.algo.upper()} λ_f={o.lambda_follow:g}"
-        self.curve = common.LearningCurve(label, self.writer)
-        self.eval_env = eval_env
-        self.bar = common.progress_bar(o.transitions, f"hicrowd {o.algo} {o.dataset}/{o.setting}", disable=o.quiet)
-        self.t0 = time.perf_counter()
-        self.eval_time = 0.0
-        self.every = max(1, math.ceil(o.transitions / o.eval_points))
-        self.next_eval = 0
-        self.train_episodes = 0
-        self.best: dict = {"score": None, "transitions": 0, "state": None}
 
-    def maybe_eval(self, transitions: int, net, spec, force: bool = False) -> None:
-        if not force and transitions < self.next_eval:
-            return
-        t = time.perf_counter()
-        res = common.evaluate_heldout(self.eval_env, lambda obs: actor_follow_points(net, spec, obs))
-        self.eval_time += time.perf_counter() - t
-        self.curve.add(transitions, res, wall_time=time.perf_counter() - self.t0)
-        # SELECTION: the latest wins ties; the untrained actor (transitions 0) only until a trained point exists
-        score = (res["success_rate"], res["return"]) if transitions > 0 else (-math.inf, -math.inf)
-        if self.best["score"] is None or score >= self.best["score"]:
-            self.best.update(score=score, transitions=int(transitions), state=actor_state(net))
-        self.bar.set_postfix(SR=f"{res['success_rate']:.2f}", ret=f"{res['return']:.2f}")
-        while self.next_eval <= transitions:
-            self.next_eval += self.every
+def _run(raw: HiCrowdTrainOptions, o: HiCrowdTrainOptions, episodes=None) -> tuple[scaffold.TrainRun, list[str]]:
+    """The scaffold of a run, and the options set in code only (`code_only`)."""
+    unit, unit_text = o.unit()
+    extra = code_only(raw)
+    return scaffold.TrainRun(
+        "hicrowd", dataset=o.dataset, setting=o.setting, transitions=o.transitions, unit=unit, unit_text=unit_text,
+        seed=o.seed, eval_episodes=o.eval_episodes, eval_points=o.eval_points, heldout=o.heldout, out=o.out,
+        data_dir=o.data_dir, config=o.config, quiet=o.quiet, command=command_line(raw, o), backend=o.backend,
+        label=f"HiCrowd {o.algo.upper()}", options=_options_record(o), episodes=episodes,
+        torch_threads=o.torch_threads,
+    ), extra
 
-    def log_episodes(self, transitions: int, episodes: list, infos: dict) -> None:
-        final = infos.get("final_info", infos)
-        for b, ret, length in episodes:
-            self.train_episodes += 1
-            self.writer.add_scalar("train/episode_return", ret, transitions)
-            self.writer.add_scalar("train/episode_decisions", length, transitions)
-            self.writer.add_scalar("train/success", float(final["goal"][b]), transitions)
-            self.writer.add_scalar("train/collision", float(final["collision"][b]), transitions)
 
-    def finish(self, net, spec, transitions: int) -> dict:
-        self.maybe_eval(transitions, net, spec, force=not self.curve.points or self.curve.points[-1]["transitions"] != transitions)
-        self.bar.close()
-        wall = time.perf_counter() - self.t0
-        o = self.o
-        meta = {**_meta(o, spec, transitions, wall), "selection": SELECTION, "selected_at": self.best["transitions"]}
-        path = common.save_checkpoint(self.out / "policy.pt", self.best["state"], meta, kind=CHECKPOINT_KIND)
-        common.save_checkpoint(self.out / "policy_last.pt", actor_state(net), {**meta, "selected_at": int(transitions)},
-                               kind=CHECKPOINT_KIND)
-        title = (f"HiCrowd {o.algo.upper()}, {o.dataset} {o.setting}: held-out train episodes ({o.eval_episodes}"
-                 + (", time-disjoint)" if o.heldout == "time" else ")"))
-        self.curve.save(self.out / "curve.json", self.out / "curve.png", title=title)
-        summary = {
-            "options": {k: v for k, v in asdict(o).items() if k != "config"},
-            "transitions": int(transitions),
-            "wall_time_s": wall,
-            "eval_time_s": self.eval_time,
-            "transitions_per_s": transitions / max(wall - self.eval_time, 1e-9),
-            "train_episodes": self.train_episodes,
-            "final": self.curve.points[-1],
-            "selected_at": self.best["transitions"],
-            "checkpoint": str(path),
-        }
-        (self.out / "train.json").write_text(json.dumps(summary, indent=1, default=str))
-        self.writer.close()
-        return summary
+def _deploy(o: HiCrowdTrainOptions, spec: dict, net_fn):
+    """A zero-argument builder of the deployable `HiCrowdPolicy` of the current weights (`net_fn()`)."""
+    return lambda: HiCrowdPolicy(actor=net_fn(), actor_spec=spec, config=o.config, cost=o.cost)
+
+
+def _finish(run: scaffold.TrainRun, o: HiCrowdTrainOptions, spec: dict, net_fn, steps: int, extra: list[str]) -> dict:
+    notes = ([f"Options set in code, which the command line does not set (`HiCrowdTrainOptions`): {', '.join(extra)}."]
+             if extra else [])
+    return run.finish(actor_state(net_fn()), kind=CHECKPOINT_KIND, meta=_meta(o, spec),
+                      rows=card_rows(_options_record(o)), final=(_deploy(o, spec, net_fn), steps), notes=notes)
 
 
 # ---------------------------------------------------------------------------------------------------- SAC
 
+_SAC_CLASS = None
+
 
 def _sac_class():
+    global _SAC_CLASS
+    if _SAC_CLASS is not None:
+        return _SAC_CLASS
     from stable_baselines3 import SAC
     from stable_baselines3.common.utils import update_learning_rate
 
     class HiCrowdSAC(SAC):
-        """SB3's SAC with one learning rate per optimizer (actor, critic, entropy temperature), as HiCrowd.
+        """SB3's SAC with HiCrowd's learning rate per optimizer, an optional actor warm-up and prior anchor.
 
-        SB3 sets every optimizer to its single `learning_rate` schedule at each update; here each optimizer keeps
-        the rate given in `set_learning_rates`.
+        Args (besides SAC's): learning_rates (actor, critic, entropy temperature); actor_warmup: the actor's
+        learning rate is 0 before this many transitions; prior_anchor: weight of `PriorActor.anchor_loss`.
+
+        The overrides are SB3's designed ones: `_setup_model` (after SAC's own: set the rates, register the
+        anchor), `_update_learning_rate` (SB3 would set every optimizer to one schedule at each update) and
+        `train` (SAC's gradient steps, then count the actor's). The anchor is a torch step pre-hook on the
+        actor's optimizer: SB3 calls that optimizer's `step` right after backpropagating SAC's actor loss, so the
+        hook adds the anchor's gradient on the same minibatch and both are applied in one Adam step.
         """
 
-        optimizer_lrs: dict
+        def __init__(self, *args, learning_rates: tuple[float, float, float], actor_warmup: int = 0,
+                     prior_anchor: float = 0.0, **kwargs):
+            self.learning_rates = tuple(float(x) for x in learning_rates)
+            self.actor_warmup = int(actor_warmup)
+            self.prior_anchor = float(prior_anchor)
+            self.actor_gradient_steps = 0
+            """Gradient steps that changed the actor (after learning starts and the warm-up)."""
+            super().__init__(*args, **kwargs)
 
-        def set_learning_rates(self, actor: float, critic: float, entropy: float) -> None:
-            self.optimizer_lrs = {id(self.actor.optimizer): float(actor), id(self.critic.optimizer): float(critic)}
-            if self.ent_coef_optimizer is not None:
-                self.optimizer_lrs[id(self.ent_coef_optimizer)] = float(entropy)
+        def _setup_model(self) -> None:
+            super()._setup_model()
             for opt in self._optimizers():
-                update_learning_rate(opt, self.optimizer_lrs[id(opt)])
+                update_learning_rate(opt, self._rate(opt, nominal=True))
+            if self.prior_anchor > 0:
+                self.actor.optimizer.register_step_pre_hook(self._add_anchor_gradient)
 
         def _optimizers(self) -> list:
             opts = [self.actor.optimizer, self.critic.optimizer]
             return opts + ([self.ent_coef_optimizer] if self.ent_coef_optimizer is not None else [])
 
-        actor_warmup: int = 0
-        """No actor updates (learning rate 0) before this many transitions."""
+        def _rate(self, opt, nominal: bool = False) -> float:
+            """The learning rate of optimizer `opt` now (the actor's is 0 in its warm-up unless `nominal`)."""
+            actor, critic, entropy = self.learning_rates
+            if opt is self.actor.optimizer:
+                return 0.0 if self.num_timesteps < self.actor_warmup and not nominal else actor
+            return critic if opt is self.critic.optimizer else entropy
 
         def _update_learning_rate(self, optimizers) -> None:
-            lrs = getattr(self, "optimizer_lrs", {})
             for opt in optimizers if isinstance(optimizers, list) else [optimizers]:
-                if opt is self.actor.optimizer and self.num_timesteps < self.actor_warmup:
-                    update_learning_rate(opt, 0.0)
-                elif id(opt) in lrs:
-                    update_learning_rate(opt, lrs[id(opt)])
-                else:
-                    update_learning_rate(opt, self.lr_schedule(self._current_progress_remaining))
-            self.logger.record("train/learning_rate", lrs.get(id(self.actor.optimizer), 0.0))
+                update_learning_rate(opt, self._rate(opt))
+            self.logger.record("train/learning_rate", self._rate(self.actor.optimizer))
 
+        def _add_anchor_gradient(self, optimizer, args, kwargs) -> None:
+            obs = self.actor.anchor_obs
+            if obs is not None:
+                self.actor.anchor_loss(self.prior_anchor).backward()
+                self.actor.anchor_obs = None
+
+        def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+            super().train(gradient_steps, batch_size)
+            if self._rate(self.actor.optimizer) > 0:
+                self.actor_gradient_steps += int(gradient_steps)
+
+    _SAC_CLASS = HiCrowdSAC
     return HiCrowdSAC
 
 
 def _prior_policy_class(spec: dict):
     """SB3's SAC `MlpPolicy` whose actor adds `prior_offset` (spec's prior) to the Gaussian mean before the
     tanh squashing, so the deterministic action is exactly `actor_follow_points` of the same weights."""
-    from stable_baselines3.sac.policies import Actor, SACPolicy
-
     import torch
+    from stable_baselines3.sac.policies import Actor, SACPolicy
 
     from crowdzoo.policies.hicrowd import prior_offset, prior_point
 
@@ -359,51 +480,34 @@ def _prior_policy_class(spec: dict):
     return PriorSACPolicy
 
 
-def make_sac(o: HiCrowdTrainOptions, env):
-    """The SB3 SAC model of options `o` (resolved) on HiCrowd decision env `env`, learning rates per optimizer."""
+def make_sac(o: HiCrowdTrainOptions, env, tensorboard_log: str | None = None):
+    """The SB3 SAC model (`HiCrowdSAC`) of options `o` (resolved) on HiCrowd decision env `env`; SB3's logger
+    writes to `tensorboard_log` when given."""
+    from crowdzoo.train.common import SB3VecEnv
+
     sac = o.config.sac
-    vec = common.SB3VecEnv(env)
     spec = _actor_spec(o, env, "tanh", "relu")
-    model = _sac_class()(
-        "MlpPolicy" if o.prior == "none" else _prior_policy_class(spec), vec,
+    return _sac_class()(
+        "MlpPolicy" if o.prior == "none" else _prior_policy_class(spec), SB3VecEnv(env),
+        learning_rates=(sac.lr_actor, sac.lr_critic, sac.lr_entropy),
+        actor_warmup=int(o.learning_starts + o.actor_warmup), prior_anchor=float(o.prior_anchor),
         learning_rate=sac.lr_actor, gamma=sac.gamma, batch_size=o.batch_size, buffer_size=o.buffer_size,
         learning_starts=o.learning_starts, train_freq=1, gradient_steps=o.num_envs,
-        ent_coef=f"auto_{float(o.ent_coef_init)!r}",
-        policy_kwargs={"net_arch": list(o.hidden)}, seed=o.seed, device="cpu", verbose=0,
+        ent_coef=f"auto_{float(o.ent_coef_init)!r}", policy_kwargs={"net_arch": list(o.hidden)}, seed=o.seed,
+        device="cpu", verbose=0, tensorboard_log=tensorboard_log,
     )
-    model.set_learning_rates(sac.lr_actor, sac.lr_critic, sac.lr_entropy)
-    model.actor_warmup = int(o.learning_starts + o.actor_warmup)
-    if o.prior_anchor > 0:
-        _anchor(model.actor, float(o.prior_anchor))
-    return model
-
-
-def _anchor(actor, weight: float) -> None:
-    """Add `PriorActor.anchor_loss` to SAC's actor gradient: SB3 calls the actor optimizer's step right after
-    backpropagating its actor loss, so the anchor's gradient is accumulated there, on the same minibatch, and
-    both are applied in one Adam step."""
-    opt = actor.optimizer
-    step = opt.step
-
-    def anchored_step(*args, **kwargs):
-        if actor.anchor_obs is not None:
-            actor.anchor_loss(weight).backward()
-            actor.anchor_obs = None
-        return step(*args, **kwargs)
-
-    opt.step = anchored_step
 
 
 def sac_actor(model, spec: dict):
     """The deterministic SAC actor as a `build_actor` network: tanh(μ(latent_π(obs))) · r_obs."""
+    import torch
+
     a = model.actor
     linears = [m for m in a.latent_pi if hasattr(m, "weight")] + [a.mu]
     net = build_actor(spec)
     own = [m for m in net if hasattr(m, "weight")]
     if len(own) != len(linears):
         raise ValueError(f"SAC actor has {len(linears)} linear layers, the spec {len(own)}")
-    import torch
-
     with torch.no_grad():
         for dst, src in zip(own, linears):
             dst.weight.copy_(src.weight)
@@ -411,38 +515,54 @@ def sac_actor(model, spec: dict):
     return net
 
 
-def train_sac(o: HiCrowdTrainOptions) -> dict:
+def _curve_callback(run: scaffold.TrainRun, model, deploy, state):
+    """An SB3 callback that feeds the scaffold: the start point, the progress bar, training episodes, curve
+    points when due (the final point comes from `TrainRun.finish`, after SB3's last gradient steps)."""
     from stable_baselines3.common.callbacks import BaseCallback
 
-    env, eval_env, _ = _envs(o)
-    model = make_sac(o, env)
-    spec = _actor_spec(o, env, "tanh", "relu")
-    lo, hi = env.single_action_space.low, env.single_action_space.high
-    if not (np.allclose(lo, -spec["bound"]) and np.allclose(hi, spec["bound"])):
-        raise ValueError("the follow-point box must be symmetric for the tanh actor")
-    run = _Run(o, eval_env)
-
-    class Callback(BaseCallback):
+    class _CurveCallback(BaseCallback):
         def _on_training_start(self) -> None:
-            run.maybe_eval(0, sac_actor(model, spec), spec, force=True)
+            run.point(0, deploy, gradient_steps=model.actor_gradient_steps, state=state)
 
         def _on_step(self) -> bool:
-            n = int(self.num_timesteps)
-            run.bar.update(n - run.bar.n)
-            infos = self.locals["infos"]
-            dones = self.locals["dones"]
-            eps = [(b, infos[b]["episode"]["r"], infos[b]["episode"]["l"]) for b in np.flatnonzero(dones)]
-            for b, ret, length in eps:
-                run.train_episodes += 1
-                run.writer.add_scalar("train/episode_return", ret, n)
-                run.writer.add_scalar("train/success", float(infos[b].get("goal", 0)), n)
-                run.writer.add_scalar("train/collision", float(infos[b].get("collision", 0)), n)
-            if n >= run.next_eval and n < o.transitions:
-                run.maybe_eval(n, sac_actor(model, spec), spec)
+            n = int(self.num_timesteps)  # after this env step, before its gradient steps
+            run.advance(n)
+            infos, dones = self.locals["infos"], self.locals["dones"]
+            for b in np.flatnonzero(dones):
+                ep = infos[b].get("episode", {})
+                run.episode(n, success=bool(infos[b].get("goal", 0)), collision=bool(infos[b].get("collision", 0)),
+                            ret=ep.get("r"), length=ep.get("l"))
+            if run.due(n):
+                run.point(n, deploy, gradient_steps=model.actor_gradient_steps, state=state)
             return True
 
-    model.learn(total_timesteps=o.transitions, callback=Callback(), progress_bar=False)
-    return run.finish(sac_actor(model, spec), spec, int(model.num_timesteps))
+    return _CurveCallback()
+
+
+def _has_tensorboard() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("tensorboard") is not None
+
+
+def train_sac(raw: HiCrowdTrainOptions, o: HiCrowdTrainOptions, episodes=None) -> dict:
+    run, extra = _run(raw, o, episodes)
+    with run:
+        env = _train_env(o, run.train)
+        spec = _actor_spec(o, env, "tanh", "relu")
+        lo, hi = env.single_action_space.low, env.single_action_space.high
+        if not (np.allclose(lo, -spec["bound"]) and np.allclose(hi, spec["bound"])):
+            raise ValueError("the follow-point box must be symmetric for the tanh actor")
+        model = make_sac(o, env, tensorboard_log=str(run.out / "tb") if _has_tensorboard() else None)
+
+        def net():
+            return sac_actor(model, spec)
+
+        callback = _curve_callback(run, model, _deploy(o, spec, net), lambda: actor_state(net()))
+        model.learn(total_timesteps=o.transitions, callback=callback, progress_bar=False, tb_log_name="sac")
+        if int(model.num_timesteps) != o.transitions:  # pragma: no cover - the budget is whole env steps
+            raise RuntimeError(f"SAC trained {model.num_timesteps} transitions, not {o.transitions}")
+        return _finish(run, o, spec, net, model.actor_gradient_steps, extra)
 
 
 # ---------------------------------------------------------------------------------------------------- PPO
@@ -477,66 +597,47 @@ def ppo_actor(runner, spec: dict):
     return build_actor(spec, state)
 
 
-def train_ppo(o: HiCrowdTrainOptions) -> dict:
-    from rsl_rl.runners import OnPolicyRunner
-
+def train_ppo(raw: HiCrowdTrainOptions, o: HiCrowdTrainOptions, episodes=None) -> dict:
     from crowdzoo.envs.rsl_rl import RslRlVecEnv
+    from crowdzoo.train import ppo
 
-    env, eval_env, train_eps = _envs(o)
-    spec = _actor_spec(o, env, "clip", "elu")
-    longest = max(train_eps[i].max_steps for i in range(min(len(train_eps), 64)))  # a sample suffices
-    venv = RslRlVecEnv(env, max_episode_length=math.ceil(longest / o.config.mpc.steps_per_decision))
-    venv.seed(o.seed)
-    with contextlib.redirect_stdout(io.StringIO()):
-        runner = OnPolicyRunner(venv, ppo_config(o), log_dir=None, device="cpu")
-    run = _Run(o, eval_env)
-    losses: dict = {}
-    update = runner.alg.update
+    run, extra = _run(raw, o, episodes)
+    with run:
+        env = _train_env(o, run.train)
+        spec = _actor_spec(o, env, "clip", "elu")
+        longest = max(run.train[i].max_steps for i in range(min(len(run.train), 64)))  # a sample suffices
+        venv = RslRlVecEnv(env, max_episode_length=math.ceil(longest / o.config.mpc.steps_per_decision))
+        venv.seed(o.seed)
+        cfg = ppo_config(o)
+        per = ppo.per_iteration(env.num_envs, cfg)
+        runner = None
 
-    def logged_update():
-        d = update()
-        losses.clear()
-        losses.update(d)
-        return d
+        def net():
+            return ppo_actor(runner, spec)
 
-    runner.alg.update = logged_update
-    tracker = common.EpisodeTracker(env.num_envs)
-    env_step = env.step
+        deploy, state = _deploy(o, spec, net), (lambda: actor_state(net()))
 
-    stepped = [0]  # transitions so far (the progress bar does not count when --quiet disables it)
+        def on_iteration(n: int, stats: dict) -> None:
+            run.advance(n)
+            if run.due(n):
+                run.point(n, deploy, gradient_steps=ppo.gradient_steps(cfg, n // per), state=state)
 
-    def recorded_step(actions):  # training-episode statistics for TensorBoard
-        out = env_step(actions)
-        stepped[0] += env.num_envs
-        run.log_episodes(stepped[0], tracker.update(out[1], out[2] | out[3]), out[4])
-        return out
-
-    env.step = recorded_step
-    per_iter = o.ppo_steps_per_env * env.num_envs
-    iters = max(1, math.ceil(o.transitions / per_iter))
-    run.maybe_eval(0, ppo_actor(runner, spec), spec, force=True)
-    done = 0
-    for _ in range(iters):
-        runner.learn(1)
-        done += per_iter
-        run.bar.update(min(done, o.transitions) - run.bar.n)
-        for k, v in losses.items():
-            run.writer.add_scalar(f"loss/{k}", v, done)
-        run.writer.add_scalar("policy/action_std", float(runner.alg.get_policy().output_std.detach().mean()), done)
-        if done < o.transitions:
-            run.maybe_eval(done, ppo_actor(runner, spec), spec)
-    return run.finish(ppo_actor(runner, spec), spec, done)
+        runner = ppo.make_runner(venv, cfg, writer=run.writer, on_iteration=on_iteration)
+        run.point(0, deploy, gradient_steps=0, state=state)
+        iterations = o.transitions // per
+        runner.learn(iterations)
+        run.train_episodes = runner.logger.episodes
+        return _finish(run, o, spec, net, ppo.gradient_steps(cfg, iterations), extra)
 
 
 # ---------------------------------------------------------------------------------------------------- entry
 
 
-def train(o: HiCrowdTrainOptions) -> dict:
-    """Run one training (options resolved here) and return its summary (train.json's content)."""
-    o = o.resolved()
-    common.torch_threads(o.torch_threads)
-    common.seed_everything(o.seed)
-    return train_sac(o) if o.algo == "sac" else train_ppo(o)
+def train(o: HiCrowdTrainOptions, *, episodes=None) -> dict:
+    """Run one training (options resolved here) and return its summary (train.json's content). `episodes`
+    replaces the dataset's train split (tests train on a few hand-made episodes)."""
+    r = o.resolved()
+    return (train_sac if r.algo == "sac" else train_ppo)(o, r, episodes)
 
 
 def options_from_args(args) -> HiCrowdTrainOptions:
@@ -563,13 +664,5 @@ def options_from_args(args) -> HiCrowdTrainOptions:
 
 
 def main(args) -> int:
-    summary = train(options_from_args(args))
-    final = summary["final"]
-    print(f"hicrowd {summary['options']['algo']}: {summary['transitions']} transitions in "
-          f"{summary['wall_time_s']:.0f} s ({summary['transitions_per_s']:.1f}/s without evaluation); held-out "
-          f"success {final['success_rate']:.2f}, return {final['return']:.2f}")
-    print(f"policy.pt keeps the weights at {summary['selected_at']} transitions (best held-out point)")
-    print(f"wrote {summary['checkpoint']} (+ policy_last.pt, curve.png, curve.json, train.json, tb/ in {Path(summary['checkpoint']).parent})")
-    o = summary["options"]
-    print(f"to make it the default: cp {summary['checkpoint']} policies/hicrowd/{o['dataset']}_{o['setting']}.pt")
+    scaffold.report(train(options_from_args(args)))
     return 0

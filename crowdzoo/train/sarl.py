@@ -14,117 +14,39 @@ discomfort term within 0.2 m of surface gap), computed from the world's events; 
 (centre distance < d_c). Episodes: the dataset's train split minus the last `--eval-episodes` (default 20),
 which are held out for the learning curve (SR and returns of the greedy policy vs RL transitions).
 
-Budget: the paper's 5×10^5 RL transitions are beyond a CPU session; `--transitions N` trains N RL transitions and
-scales the IL episodes (3000 × N / 5×10^5, at least 4), the ε decay (over min(4000 episodes, N/2 transitions))
-and the gradient steps (`GRAD_STEPS_PER_TRANSITION` instead of CrowdNav's 100 batches per episode) with it.
-The checkpoint keeps the best learning-curve point (`SELECTION`). Outputs in `--out` (default `policies/sarl/`):
-``<dataset>_<setting>.pt``, ``…_curve.csv/json/png``; TensorBoard scalars in ``tb_<dataset>_<setting>/`` when
-`--out` is given.
+Budget: the paper's 5×10^5 RL transitions are beyond a CPU session; `--transitions N` trains exactly N RL
+transitions (a multiple of the B envs stepped together) and scales the IL episodes (3000 × N / 5×10^5, at least
+4), the ε decay (over min(4000 episodes, N/2 transitions)) and the gradient steps (`GRAD_STEPS_PER_TRANSITION`
+instead of CrowdNav's 100 batches per episode) with it.
+
+The rest is the trainer scaffold's (`crowdzoo.train.scaffold.TrainRun`): the held-out slice (`--eval-episodes`,
+default 20, of the train split), the curve (the greedy `SARLPolicy` of the current weights through
+`crowdzoo.eval.runner.evaluate`; its start is the network after imitation learning), the kept point
+(`crowdzoo.train.scaffold.SELECTION`) and the run folder ``runs/sarl/<dataset>_<setting>_<time>/`` (`--out`).
 """
 
 from __future__ import annotations
 
 import copy
-import csv
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
 
 from crowdzoo.config import DEFAULT, Config
 from crowdzoo.humans import SETTINGS
-from crowdzoo.policies.sarl import (
-    SARLConfig,
-    SARLPolicy,
-    SARLValueNetwork,
-    crowdnav_reward,
-    save_checkpoint,
-    step_discount,
-)
-from crowdzoo.train.common import RunSetup
+from crowdzoo.policies.sarl import SARLConfig, SARLPolicy, SARLValueNetwork, crowdnav_reward, step_discount
+from crowdzoo.train import scaffold
+from crowdzoo.train.common import EpisodeTracker, arg
 
 DEFAULT_TRANSITIONS = 40_000
-"""RL transitions when `--transitions` is not given: what two shared CPU cores train in about ten minutes."""
+"""RL transitions when `--transitions` is not given (rounded to whole env steps): what two shared CPU cores train
+in about ten minutes."""
 GRAD_STEPS_PER_TRANSITION = 0.25
 """Minibatch updates per collected transition (CrowdNav: 100 per ~50-step episode ≈ 2; cut for CPU time)."""
 DEFAULT_NUM_ENVS = 16
 DEFAULT_EVAL_EPISODES = 20
 CURVE_POINTS = 5
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# helpers shared with crowdzoo.train.crowdattn
-
-
-def heldout_eval(policy, episodes, human_policy: str, config: Config = DEFAULT, sarl: SARLConfig = SARLConfig()):
-    """Run `policy` once on each episode (all side by side). Returns SR, CR, TR, the mean crowdzoo return
-    (λ_d·progress + goal reward / collision penalty) with its std, and the mean discounted CrowdNav return."""
-    from crowdzoo.envs.crowd_env import navigation_reward
-    from crowdzoo.envs.options import EnvOptions
-
-    eps = [episodes[i] for i in range(len(episodes))]
-    world = EnvOptions(human_policy=human_policy, config=config,
-                       max_humans_observed=config.world.max_humans_observed).make_world(len(eps))
-    world.reset(eps)
-    policy.reset(np.arange(len(eps)))
-    B = len(eps)
-    ret = np.zeros(B)
-    dret = np.zeros(B)
-    disc = np.ones(B)
-    outcome = np.zeros(B, np.int64)  # 0 timeout, 1 success, 2 collision
-    g = step_discount(sarl, config)
-    while not world.done.all():
-        obs, _ = world.observe()
-        live = ~world.done
-        ev = world.step(np.where(live[:, None], policy.act(obs), 0.0))
-        ret += np.where(live, navigation_reward(ev, config.reward), 0.0)
-        gap = ev.min_distance - config.world.collision_distance
-        r = crowdnav_reward(gap, ev.goal, ev.collision, sarl, config.world.dt)
-        dret += np.where(live, disc * r, 0.0)
-        disc = np.where(live, disc * g, disc)
-        outcome = np.where(ev.goal & live, 1, np.where(ev.collision & live, 2, outcome))
-    return {
-        "success_rate": float(np.mean(outcome == 1)),
-        "collision_rate": float(np.mean(outcome == 2)),
-        "timeout_rate": float(np.mean(outcome == 0)),
-        "return": float(ret.mean()),
-        "return_std": float(ret.std()),
-        "discounted_return": float(dret.mean()),
-    }
-
-
-def write_curve(curve: list[dict], stem: Path, label: str, tb_dir=None) -> None:
-    """`stem`_curve.csv, `stem`_curve.json and `stem`_curve.png (SR and return vs transitions), plus TensorBoard
-    scalars under `tb_dir` when given (`crowdzoo.train.common.LearningCurve`)."""
-    from crowdzoo.train.common import LearningCurve, tensorboard_writer
-
-    if not curve:
-        return
-    keys = list(curve[0])
-    with open(f"{stem}_curve.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        w.writeheader()
-        w.writerows(curve)
-    writer = tensorboard_writer(tb_dir)
-    lc = LearningCurve(label, writer)
-    for c in curve:
-        lc.add(c["transitions"], {k: v for k, v in c.items() if k not in ("transitions", "wall_s")}, c.get("wall_s"))
-    try:
-        lc.save(f"{stem}_curve.json", f"{stem}_curve.png", title=f"{label}: held-out train episodes")
-    except Exception as exc:  # a figure is a convenience; never lose a trained checkpoint over it
-        print(f"(learning-curve figure skipped: {exc})")
-    writer.close()
-
-
-SELECTION = "best held-out success rate, ties broken by return, over the learning-curve points (latest wins ties)"
-"""Which snapshot the checkpoint keeps: RL with ε-greedy exploration can lose what IL taught, so the trainer keeps the
-weights of the best learning-curve point on the held-out train episodes (never the test set)."""
-
-
-def score(res: dict) -> tuple[float, float]:
-    """Order of learning-curve points for `SELECTION` (higher is better)."""
-    return (res["success_rate"], res["return"])
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -202,10 +124,13 @@ def collect_demonstrations(venv, episodes: int, sarl: SARLConfig, config: Config
     return np.concatenate(states).astype(np.float32), np.concatenate(values).astype(np.float32)
 
 
-def imitation_learning(model, states, values, sarl: SARLConfig, rng, epochs: int, log=print):
+def imitation_learning(model, states, values, sarl: SARLConfig, rng, epochs: int, writer=None) -> int:
+    """Regress `model` on the demonstrations' discounted returns (SGD with momentum, MSE) for `epochs` epochs;
+    the epoch losses go to TensorBoard ``il/loss`` (step: epoch). Returns the gradient steps taken."""
     opt = torch.optim.SGD(model.parameters(), lr=sarl.il_learning_rate, momentum=0.9)
     X, Y = torch.as_tensor(states), torch.as_tensor(values)
     n = len(X)
+    steps = 0
     for ep in range(epochs):
         perm = torch.as_tensor(rng.permutation(n))
         total = 0.0
@@ -216,36 +141,64 @@ def imitation_learning(model, states, values, sarl: SARLConfig, rng, epochs: int
             loss.backward()
             opt.step()
             total += loss.item() * len(j)
-        if ep == 0 or ep == epochs - 1 or (ep + 1) % 10 == 0:
-            log(f"IL epoch {ep + 1}/{epochs}: loss {total / n:.5f}")
+            steps += 1
+        if writer is not None:
+            writer.add_scalar("il/loss", total / n, ep + 1)
+    return steps
 
 
-def main(args) -> int:
-    torch.set_num_threads(1)
-    config = DEFAULT
-    sarl = SARLConfig()
-    run = RunSetup(args, "sarl", settings=SETTINGS, default_transitions=DEFAULT_TRANSITIONS,
-                   default_num_envs=DEFAULT_NUM_ENVS, default_eval_episodes=DEFAULT_EVAL_EPISODES, config=config)
-    dataset, setting, transitions, seed, B = run.dataset, run.setting, run.transitions, run.seed, run.num_envs
-    log, stem, train_eps, held = run.log, run.stem, run.train, run.heldout
-    torch.manual_seed(seed)
-    rng = np.random.default_rng(seed)
+def _card_rows(sarl: SARLConfig, il_episodes: int, il_states: int, decay: float) -> list[tuple[str, str]]:
+    return [
+        ("method", "SARL (Chen et al., ICRA 2019): a value network with crowd attention (`SARLValueNetwork`), greedy "
+                   "one-step lookahead over the unicycle action set (`crowdzoo/policies/sarl.py`)"),
+        ("imitation learning", f"{il_episodes} episodes of the ORCA robot ({il_states:,} states), {sarl.il_epochs} "
+                               f"epochs, SGD lr {sarl.il_learning_rate:g} with momentum 0.9; the curve starts "
+                               "after it"),
+        ("deep V-learning", f"ε-greedy {sarl.epsilon_start:g} → {sarl.epsilon_end:g} over {decay:,.0f} transitions, "
+                            f"{GRAD_STEPS_PER_TRANSITION:g} minibatch updates (batch {sarl.batch_size}) per transition, "
+                            f"SGD lr {sarl.rl_learning_rate:g}, target network every {sarl.target_update_interval} "
+                            "episodes"),
+        ("reward (training)", f"CrowdNav's: +{sarl.success_reward:g} at the goal, {sarl.collision_penalty:g} on a "
+                              f"collision, discomfort within {sarl.discomfort_dist:g} m of surface gap"),
+    ]
+
+
+def train(args, config: Config = DEFAULT, sarl: SARLConfig = SARLConfig()) -> dict:
+    """One SARL training run of `crowdzoo train sarl` arguments `args`; returns its summary (train.json)."""
+    scaffold.check_kinematic(args, "sarl")
+    B = int(arg(args, "num_envs", DEFAULT_NUM_ENVS))
+    transitions = (scaffold.whole_units(DEFAULT_TRANSITIONS, B) if getattr(args, "transitions", None) is None
+                   else int(args.transitions))
+    seed = int(arg(args, "seed", 0))
+    run = scaffold.TrainRun(
+        "sarl", dataset=args.dataset, setting=args.setting, transitions=transitions, unit=B,
+        unit_text=f"{B} envs stepped together", seed=seed,
+        eval_episodes=int(arg(args, "eval_episodes", DEFAULT_EVAL_EPISODES)), eval_points=CURVE_POINTS,
+        heldout=arg(args, "heldout", "spread"), out=getattr(args, "out", None), data_dir=getattr(args, "data_dir", None),
+        config=config, quiet=bool(getattr(args, "quiet", False)), command=scaffold.command_from_args("sarl", args, transitions), label="SARL",
+        options={"num_envs": B, "grad_steps_per_transition": GRAD_STEPS_PER_TRANSITION, "sarl": sarl.to_dict()},
+    )
+    with run:
+        return _train(run, B, seed, config, sarl)
+
+
+def _train(run: scaffold.TrainRun, B: int, seed: int, config: Config, sarl: SARLConfig) -> dict:
     import crowdzoo
-
-    venv = crowdzoo.vector_env(B, episodes=train_eps, human_policy=SETTINGS[setting], config=config)
-    venv.reset(seed=seed)
-    K = config.world.max_humans_observed
     from crowdzoo.core.observation import observation_dim
 
-    memory = Memory(sarl.capacity, observation_dim(K))
+    transitions = run.transitions
+    rng = np.random.default_rng(seed)
+    venv = crowdzoo.vector_env(B, episodes=run.train, human_policy=SETTINGS[run.setting], config=config)
+    venv.reset(seed=seed)
+    memory = Memory(sarl.capacity, observation_dim(config.world.max_humans_observed))
     model = SARLValueNetwork(sarl)
     t0 = time.time()
 
     # 1. imitation learning
     il_episodes = int(min(sarl.il_episodes, max(4, round(sarl.il_episodes * transitions / sarl.rl_transitions))))
-    log(f"SARL {dataset}/{setting}: IL on {il_episodes} ORCA episodes ({B} envs)")
+    run.bar.set_postfix_str(f"imitation learning ({il_episodes} ORCA episodes)")
     states, values = collect_demonstrations(venv, il_episodes, sarl, config, memory)
-    imitation_learning(model, states, values, sarl, rng, sarl.il_epochs, log)
+    grad_steps = imitation_learning(model, states, values, sarl, rng, sarl.il_epochs, run.writer)
     il_time = time.time() - t0
 
     # 2. deep V-learning
@@ -255,25 +208,17 @@ def main(args) -> int:
     g = step_discount(sarl, config)
     mean_len = max(1.0, len(states) / il_episodes)
     decay_transitions = min(sarl.epsilon_decay * mean_len, transitions / 2)
-    eval_every = max(1, transitions // CURVE_POINTS)
-    curve = []
-    best = {"score": None, "transitions": 0, "state": None}
 
-    def evaluate_point(n_trans: int) -> None:
-        model.eval()
-        policy.epsilon = 0.0
-        res = heldout_eval(policy, held, SETTINGS[setting], config, sarl)
-        res = {"transitions": n_trans, **res, "wall_s": round(time.time() - t0, 1)}
-        curve.append(res)
-        if best["score"] is None or score(res) >= best["score"]:
-            best.update(score=score(res), transitions=n_trans,
-                        state={k: v.detach().clone() for k, v in model.state_dict().items()})
-        log(f"[{n_trans:>8d} RL transitions] held-out SR {res['success_rate']:.3f} CR {res['collision_rate']:.3f} "
-            f"return {res['return']:.2f} discounted {res['discounted_return']:.3f} ({res['wall_s']:.0f} s)")
+    def deploy():  # the greedy policy of the current weights
+        return SARLPolicy(model=copy.deepcopy(model), sarl=sarl, config=config)
 
-    evaluate_point(0)
+    def state():
+        return {k: v.detach().clone() for k, v in model.state_dict().items()}
+
+    run.point(0, deploy, gradient_steps=grad_steps, state=state)
     obs, _ = venv.reset(seed=seed + 1)
-    n_trans, episodes_done, last_target, grad_debt, next_eval = 0, 0, 0, 0.0, eval_every
+    tracker = EpisodeTracker(B)
+    n_trans, episodes_done, last_target, grad_debt = 0, 0, 0, 0.0
     while n_trans < transitions:
         policy.epsilon = sarl.epsilon_end + (sarl.epsilon_start - sarl.epsilon_end) * max(
             0.0, 1.0 - n_trans / decay_transitions)
@@ -286,6 +231,10 @@ def main(args) -> int:
         memory.push(obs, r, nxt, term)
         obs = nobs
         n_trans += B
+        final = infos.get("final_info", infos)
+        for b, ret, length in tracker.update(r, done):
+            run.episode(n_trans, success=bool(final["goal"][b]), collision=bool(final["collision"][b]), ret=ret,
+                        length=length)
         episodes_done += int(done.sum())
         grad_debt += B * GRAD_STEPS_PER_TRANSITION
         model.train()
@@ -297,37 +246,26 @@ def main(args) -> int:
             opt.zero_grad()
             loss.backward()
             opt.step()
+            grad_steps += 1
             grad_debt -= 1.0
         if episodes_done - last_target >= sarl.target_update_interval:
             target.load_state_dict(model.state_dict())
             last_target = episodes_done
-        if n_trans >= next_eval or n_trans >= transitions:
-            evaluate_point(n_trans)
-            next_eval += eval_every
-    wall = time.time() - t0
+        run.advance(n_trans)
+        if run.due(n_trans):
+            model.eval()
+            run.point(n_trans, deploy, gradient_steps=grad_steps, state=state)
     model.eval()
     meta = {
-        "selected_at": best["transitions"],
-        "selection": SELECTION,
-        "sarl": sarl.to_dict(),
-        "dataset": dataset,
-        "setting": setting,
-        "seed": seed,
-        "rl_transitions": n_trans,
-        "il_episodes": il_episodes,
-        "il_states": int(len(states)),
-        "rl_episodes": episodes_done,
-        "num_envs": B,
-        "grad_steps_per_transition": GRAD_STEPS_PER_TRANSITION,
-        "wall_time_s": round(wall, 1),
+        "sarl": sarl.to_dict(), "rl_transitions": n_trans, "il_episodes": il_episodes, "il_states": int(len(states)),
+        "rl_episodes": episodes_done, "num_envs": B, "grad_steps_per_transition": GRAD_STEPS_PER_TRANSITION,
         "il_time_s": round(il_time, 1),
-        "curve": curve,
-        "heldout": run.heldout_mode,
-        "command": f"crowdzoo train sarl --dataset {dataset} --setting {setting} --transitions {transitions} "
-                   f"--seed {seed}{run.heldout_flag}",
     }
-    path = save_checkpoint(f"{stem}.pt", "sarl", best["state"], meta)
-    write_curve(curve, stem, f"SARL {dataset}/{setting}",
-                tb_dir=None if getattr(args, "out", None) is None else stem.parent / f"tb_{dataset}_{setting}")
-    log(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB) after {wall:.0f} s; curve in {stem}_curve.csv")
+    return run.finish(state(), kind="sarl", meta=meta, rows=_card_rows(sarl, il_episodes, len(states),
+                                                                        decay_transitions),
+                      final=(deploy, grad_steps))
+
+
+def main(args) -> int:
+    scaffold.report(train(args))
     return 0
