@@ -108,7 +108,7 @@ def test_errors_are_clear(capsys):
 
 def test_figure_gives_the_checkpoint_to_the_learned_policy_only(tmp_path, capsys):
     out = tmp_path / "fig.png"
-    ckpt = str(Path(__file__).resolve().parent.parent / "policies" / "hicrowd" / "synthetic_online_nearest.pt")
+    ckpt = str(Path(__file__).resolve().parent.parent / "policies" / "hicrowd" / "ablations/synthetic_online_sac_goal_nearest.pt")
     assert main(["figure", "--policies", "hicrowd,mpc", "--checkpoint", ckpt, "--episode", "0", "--snapshots", "2",
                  "--out", str(out)]) == 0
     assert iio.imread(out).shape[-1] in (3, 4)

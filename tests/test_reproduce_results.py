@@ -63,12 +63,12 @@ def test_compare_records_is_exact(repro):
 
 def test_eval_command_line(repro):
     meta = {"policy": "hicrowd", "dataset": "eth_ucy", "setting": "offline", "backend": "mujoco",
-            "checkpoint": "policies/hicrowd/eth_ucy_offline_plan.pt"}
+            "checkpoint": "policies/hicrowd/ablations/eth_ucy_offline_sac_plan_lookahead_anchor.pt"}
     argv = repro.eval_argv(meta, 7, "out.json")
     assert argv[:9] == ["eval", "--policy", "hicrowd", "--dataset", "eth_ucy", "--setting", "offline",
                         "--backend", "mujoco"]
     assert argv[argv.index("--robot") + 1] == "paper"
-    assert argv[argv.index("--checkpoint") + 1] == str(REPO / "policies/hicrowd/eth_ucy_offline_plan.pt")
+    assert argv[argv.index("--checkpoint") + 1] == str(REPO / "policies/hicrowd/ablations/eth_ucy_offline_sac_plan_lookahead_anchor.pt")
     assert argv[-5:] == ["--episodes", "7", "--json", "out.json", "--quiet"]
     assert "--checkpoint" not in repro.eval_argv({**meta, "checkpoint": None, "robot": "accel-limited"}, 1, "x")
     names = [p.name for p in repro.result_files()]

@@ -10,23 +10,31 @@ import pytest
 from crowdzoo.train import common
 
 POLICIES = Path(__file__).resolve().parent.parent / "policies"
-SHIPPED = sorted(POLICIES.glob("*/*.pt"))
+SHIPPED = sorted(POLICIES.glob("*/*.pt")) + sorted(POLICIES.glob("*/ablations/*.pt"))
 
 
-def test_every_method_ships_checkpoints():
-    assert {p.parent.name for p in SHIPPED} == {"hicrowd", "sarl", "crowdattn"}
+def _method(path: Path) -> str:
+    return path.parent.parent.name if path.parent.name == "ablations" else path.parent.name
 
 
-@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_every_method_ships_one_recommended_checkpoint_per_setting():
+    """policies/<method>/<dataset>_<setting>.pt for every (dataset, setting); the rest under ablations/."""
+    assert {_method(p) for p in SHIPPED} == {"hicrowd", "sarl", "crowdattn"}
+    for method in ("hicrowd", "sarl", "crowdattn"):
+        top = sorted(p.name for p in POLICIES.glob(f"{method}/*.pt"))
+        assert top == [f"{d}_{s}.pt" for d in ("eth_ucy", "synthetic") for s in ("offline", "online")], (method, top)
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: str(p.relative_to(POLICIES)))
 def test_shipped_checkpoint_has_a_card_and_loads(path):
     card = path.with_suffix(".md")
     assert card.is_file(), f"{path} has no model card"
     assert "crowdzoo train" in card.read_text(), f"{card} does not give the command that made {path.name}"
-    state, meta = common.load_checkpoint(path, kind=path.parent.name)
+    state, meta = common.load_checkpoint(path, kind=_method(path))
     assert state and all(np.all(np.isfinite(t.numpy())) for t in state.values())
 
 
-@pytest.mark.parametrize("path", sorted(POLICIES.glob("hicrowd/*.pt")), ids=lambda p: p.name)
+@pytest.mark.parametrize("path", sorted(POLICIES.glob("hicrowd/**/*.pt")), ids=lambda p: p.name)
 def test_shipped_hicrowd_acts_within_the_unicycle_limits(path):
     """Each HiCrowd checkpoint rebuilds its actor and MPC (as recorded) and drives a synthetic test episode."""
     from crowdzoo.config import DEFAULT
