@@ -40,8 +40,9 @@ def candidates() -> list[tuple[str, list[str]]]:
         for dataset, setting in SETTINGS:
             prefix = f"{dataset}_{setting}"
             if stem == prefix or stem.startswith(prefix + "_"):
-                variant = stem[len(prefix):].lstrip("_") or "paper"
-                out.append((f"hicrowd-{variant}_{dataset}_{setting}",
+                # the recommended file is "hicrowd"; an ablation is named by its options
+                name = "hicrowd" if stem == prefix else "hicrowd-" + stem[len(prefix) + 1:]
+                out.append((f"{name}_{dataset}_{setting}",
                             ["--policy", "hicrowd", "--checkpoint", str(path.relative_to(REPO)), "--dataset",
                              dataset, "--setting", setting]))
     return out
