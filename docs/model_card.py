@@ -11,7 +11,8 @@ the curve next to it::
 The comparison rows come from ``docs/results/<method>_<dataset>_<setting>.json`` for ``--compare``. Runs written
 before the trainer scaffold (no ``command`` in train.json, MPC options under ``mpc_options``) still get a card:
 their command is rebuilt from the recorded options, with the cost as ``--cost NAME`` (or the nearest preset plus
-field flags).
+field flags). Their curves ran on episodes set aside from the train split, before the val split existed; the
+card says so, and the rebuilt command is today's, whose curve runs on validation episodes.
 """
 
 from __future__ import annotations
@@ -26,10 +27,10 @@ REPO = Path(__file__).resolve().parents[1]
 LABELS = {"hicrowd": "hicrowd (default SAC checkpoint)", "hicrowd-nearest": "hicrowd (SAC, nearest-pedestrian MPC)",
           "hicrowd-anchor": "hicrowd (SAC, nearest-pedestrian MPC, carrot prior + anchor)",
           "hicrowd-margin": "hicrowd (SAC, margin-cost MPC, carrot prior + anchor)",
-          "hicrowd-lookahead": "hicrowd (SAC, margin cost + lookahead MPC, carrot prior + anchor, usual held-out)",
-          "hicrowd-lookahead-time": "hicrowd (the same, `--heldout time`)",
+          "hicrowd-lookahead": "hicrowd (SAC, margin cost + lookahead MPC, carrot prior + anchor)",
+          "hicrowd-lookahead-time": "hicrowd (the same, curve on a time-disjoint slice of the train split)",
           "hicrowd-plan": "hicrowd (SAC, margin cost + lookahead MPC, space-time plan prior + anchor)",
-          "hicrowd-plan-time": "hicrowd (SAC, lookahead MPC, plan prior + anchor, `--heldout time`)"}
+          "hicrowd-plan-time": "hicrowd (SAC, lookahead MPC, plan prior + anchor, time-disjoint curve slice)"}
 
 
 def _row(name: str, m: dict) -> str:
@@ -49,14 +50,28 @@ def legacy_command(opts: dict, meta: dict) -> str:
              ("--transitions", int(opts["transitions"])), ("--seed", int(opts["seed"]))]
     if opts.get("eval_episodes", d.eval_episodes) != d.eval_episodes:
         flags.append(("--eval-episodes", int(opts["eval_episodes"])))
-    if opts.get("heldout", d.heldout) != d.heldout:
-        flags.append(("--heldout", opts["heldout"]))
     if opts["algo"] == "sac" and opts.get("prior", d.prior) != d.prior:
         flags.append(("--prior", opts["prior"]))
     if opts.get("prior_anchor", d.prior_anchor) != d.prior_anchor:
         flags.append(("--prior-anchor", float(opts["prior_anchor"])))
     flags += cost_flags(checkpoint_cost({**{"mpc_options": opts.get("mpc_options")}, **meta}).to_record())
     return command_line("hicrowd", flags)
+
+
+def _pre_val(dataset: str, k: int, mode: str | None) -> dict:
+    """The card's entries (`crowdzoo.train.card.data_row`) of a run from before the val split, whose curve's `k`
+    episodes came out of the train split (`mode` "time": from the end of each recording's train range)."""
+    from crowdzoo.train.card import DATASET_WORDS
+
+    ds = DATASET_WORDS.get(dataset, dataset)
+    if mode == "time":
+        how = (f"{k} episodes from the last 20 % of each recording's train range, the training episodes that "
+               "overlap them in time left out")
+    else:
+        how = f"{k} evenly spaced episodes, the others trained on"
+    return {"val": None, "curve_episodes": f"{k} episodes set aside from the train split",
+            "data": f"the {ds} train split of a run from before the val split: its curve and kept point ran on "
+                    f"{how} (never the test set)"}
 
 
 def _legacy(run: Path, train: dict, curve: dict, meta: dict) -> tuple[dict, dict]:
@@ -74,11 +89,10 @@ def _legacy(run: Path, train: dict, curve: dict, meta: dict) -> tuple[dict, dict
         "method": "hicrowd", "label": f"HiCrowd {opts['algo'].upper()}", "dataset": opts["dataset"],
         "setting": opts["setting"], "seed": opts["seed"], "transitions": train["transitions"], "run": str(run),
         "command": legacy_command(opts, meta), "selected": chosen, "final": points[-1],
-        "selection": "the best held-out success rate after the initial point, ties broken by return, latest wins "
-                     "ties (the rule of the runs before the trainer scaffold)",
+        "selection": "the best success rate on the curve's episodes after the initial point, ties broken by "
+                     "return, latest wins ties (the rule of the runs before the trainer scaffold)",
         "collection_unit": f"{opts['num_envs']} envs", "train_episodes": train.get("train_episodes", 0),
-        "heldout": {"mode": opts.get("heldout", "spread"), "episodes": opts["eval_episodes"],
-                    "train_episodes": None},
+        **_pre_val(opts["dataset"], opts["eval_episodes"], opts.get("heldout")),
         "wall_time_s": train["wall_time_s"], "eval_time_s": train.get("eval_time_s", math.nan),
         "card_rows": card_rows({**opts, "cost": cost}),
     }
@@ -94,6 +108,9 @@ def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str],
     _, meta = load_checkpoint(run / "policy.pt", kind="hicrowd")
     if "command" not in summary:
         summary, curve = _legacy(run, summary, curve, meta)
+    elif "val" not in summary:  # a scaffold run from before the val split
+        old = summary.get("heldout", {})
+        summary = {**summary, **_pre_val(summary["dataset"], old.get("episodes"), old.get("mode"))}
     ds, st = summary["dataset"], summary["setting"]
     algo = summary["label"].split()[-1]
     title = f"HiCrowd ({algo}), {DATASET_WORDS[ds]}, {SETTING_WORDS[st]}{title_extra}: `{name}.pt`"

@@ -222,6 +222,7 @@ def test_training_smoke_saves_and_loads(tmp_path):
     assert points[0]["gradient_steps"] == 0 and blob["meta"]["selected"]["gradient_steps"] > 0
     summary = json.loads((out / "train.json").read_text())
     assert summary["train_episodes"] >= 0 and summary["command"].startswith("crowdzoo train crowdattn ")
+    assert summary["val"] == {"episodes": 2, "of": 500} and summary["train_split_episodes"] == 3000
     pol = CrowdAttnPolicy(checkpoint=path)
     obs = random_obs(np.random.default_rng(6), 2)
     u = pol.act(obs)

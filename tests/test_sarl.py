@@ -196,6 +196,7 @@ def test_training_smoke_saves_and_loads(tmp_path):
                                        "--seed 0 --num-envs 4 --eval-episodes 1")
     points = json.loads((out / "curve.json").read_text())["points"]
     assert points[0]["transitions"] == 0 and points[0]["gradient_steps"] > 0  # the start: after imitation learning
+    assert json.loads((out / "train.json").read_text())["val"] == {"episodes": 1, "of": 500}  # the curve's episodes
     assert points[-1]["transitions"] == 40 and blob["meta"]["selected"]["gradient_steps"] > 0
     pol = SARLPolicy(checkpoint=path)
     obs = random_obs(np.random.default_rng(4), 3)

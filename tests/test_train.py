@@ -171,7 +171,7 @@ def test_training_smoke_saves_a_loadable_policy(algo, tmp_path):
     events.Reload()
     steps = [e.step for e in events.Scalars("train/episode_return")]
     assert steps and max(steps) > 0 and steps == sorted(steps)  # training episodes at their transition counts
-    assert [e.step for e in events.Scalars("heldout/SR")][0] == 0
+    assert [e.step for e in events.Scalars("val/SR")][0] == 0
     if algo == "ppo":  # rsl-rl's logger, writing through the scaffold: the env's extras["episode"] and the losses
         assert {"train/success", "train/collision", "loss/surrogate", "policy/action_std"} <= set(events.Tags()["scalars"])
     else:  # SB3's own logger, beside the scaffold's scalars
@@ -199,16 +199,19 @@ def test_training_smoke_saves_a_loadable_policy(algo, tmp_path):
     assert a.shape == (3, 2) and np.all(np.isfinite(a))
     assert np.all(np.abs(pol.follow_points(obs)) <= DEFAULT.world.observation_radius)
     # the curve is eval's episode loop with the deployable policy: the final point is `crowdzoo eval` of
-    # policy_last.pt on the held-out episodes
+    # policy_last.pt on the evenly spaced val episodes
     from crowdzoo.eval.runner import evaluate
     from crowdzoo.scenarios import get_episodes
 
-    _, held = common.split_heldout(get_episodes("synthetic", "train"), TINY["eval_episodes"])
-    res = evaluate(HiCrowdPolicy(checkpoint=out / "policy_last.pt"), held, human_policy="orca")
+    val = common.evenly_spaced(get_episodes("synthetic", "val"), TINY["eval_episodes"])
+    res = evaluate(HiCrowdPolicy(checkpoint=out / "policy_last.pt"), val, human_policy="orca")
     for k in ("SR", "CR", "TR", "PL"):
         assert res.metrics[k] == pytest.approx(points[-1][k], nan_ok=True), k
+    assert summary["val"] == {"episodes": 2, "of": 500} and summary["train_split_episodes"] == 3000
+    assert "heldout" not in summary and "heldout" not in meta and meta["val_episodes"] == 2
     card = (out / "policy.md").read_text()
     assert summary["command"] in card and "**kept**" in card and "policies/" not in card
+    assert "2 validation episodes" in card and "held-out" not in card
 
 
 def test_sac_short_run_never_keeps_an_untrained_actor(tmp_path):
@@ -286,7 +289,7 @@ def test_run_folder_budget_and_crash(tmp_path, monkeypatch):
     eps = [empty_episode(limit=1.0) for _ in range(4)]
     run = scaffold.TrainRun("hicrowd", dataset="synthetic", setting="online", transitions=8, unit=4, unit_text="4 envs",
                             seed=0, eval_episodes=1, command="crowdzoo train hicrowd", label="x", out="crash",
-                            quiet=True, episodes=eps)
+                            quiet=True, episodes=eps[:3], val_episodes=eps[3:])
     with pytest.raises(RuntimeError, match="boom"):
         with run:
             raise RuntimeError("boom")
@@ -466,53 +469,68 @@ def test_checkpoint_errors_name_the_file(tmp_path):
     assert not (tmp_path / "x.pt").exists()
 
 
-def test_heldout_split_never_overlaps():
-    eps = list(range(10))
-    tr, ho = common.split_heldout(eps, 3)
-    assert list(ho) == [1, 5, 8] and ho[-1] == 8  # evenly spaced: every part of an ordered set is represented
-    assert sorted(list(tr) + list(ho)) == eps and len(tr) == 7
-    with pytest.raises(ValueError):
-        common.split_heldout(eps, 10)
-    with pytest.raises(ValueError, match=r"valid modes are \['spread', 'time'\]"):
-        common.split_heldout(eps, 3, "last")
-    with pytest.raises(ValueError, match="needs recorded episodes"):  # synthetic crowds are independent draws
-        common.split_heldout(eps, 3, "time")
+def test_evenly_spaced_picks_in_order():
+    assert list(common.evenly_spaced_indices(10, 3)) == [1, 5, 8]  # every part of an ordered set is represented
+    assert list(common.evenly_spaced_indices(4, 4)) == [0, 1, 2, 3]
+    view = common.evenly_spaced(list("abcdefghij"), 3)
+    assert list(view) == ["b", "f", "i"] and view[-1] == "i" and len(view) == 3
+    for k in (0, 11):
+        with pytest.raises(ValueError, match="ask for 1 to 10"):
+            common.evenly_spaced_indices(10, k)
 
 
-def test_time_heldout_shares_no_time_step_with_training(eth_ucy_dir, tmp_path):
-    """`--heldout time` on ETH-UCY: every held-out window lies in the last 20 % of its recording's train range,
-    no training episode of that recording reaches into it, and the run records the mode. (The train split ends
-    where the val split's time-disjoint tail begins, so the univ recordings' last 20 % hold few whole episodes:
-    five can be held out, ten cannot.)"""
+def test_curve_runs_on_evenly_spaced_val_episodes_disjoint_from_training(tmp_path, monkeypatch):
+    """Every curve point runs exactly the `eval_episodes` evenly spaced episodes of the val split, training gets the
+    whole train split, and the two share no episode (their names carry the split: synthetic/val/0049 vs
+    synthetic/train/...)."""
+    import crowdzoo.eval.runner as runner
+    import crowdzoo.train.hicrowd as hicrowd
     from crowdzoo.scenarios import get_episodes
 
-    eps = get_episodes("eth_ucy", "train", data_dir=str(eth_ucy_dir))
-    tr, ho = common.split_heldout(eps, 5, "time")
-    again = common.split_heldout(eps, 5, "time")
-    assert np.array_equal(tr.indices, again[0].indices) and np.array_equal(ho.indices, again[1].indices)
-    ranges = eps.step_ranges()
-    assert len(ho) == 5 and not set(tr.indices) & set(ho.indices)
-    assert 0.6 * len(eps) < len(tr) < len(eps) - 5  # the episodes straddling each cut are dropped
-    recs = {r for r, _, _ in ranges}
-    for rec in recs:
-        lo = min(a for r, a, _ in ranges if r == rec)
-        hi = max(b for r, _, b in ranges if r == rec)
-        cut = hi - common.HELDOUT_TIME_FRACTION * (hi - lo)
-        assert all(ranges[h][1] >= cut for h in ho.indices if ranges[h][0] == rec)  # inside the window
-        assert all(ranges[t][2] < cut for t in tr.indices if ranges[t][0] == rec)  # training ends before it
-    assert len({ranges[h][0] for h in ho.indices}) == 5  # five recordings, one each (largest remainder)
-    with pytest.raises(ValueError, match="fewer than its share"):
-        common.split_heldout(eps, 10, "time")
+    curve_names, trained_on = [], []
+    evaluate, train_env = runner.evaluate, hicrowd._train_env
 
-    from crowdzoo.cli import main
+    def spy_evaluate(policy, episodes, **kw):
+        curve_names.append([ep.name for ep in episodes])
+        return evaluate(policy, episodes, **kw)
 
-    out = tmp_path / "eth"
-    assert main(["train", "hicrowd", "--algo", "sac", "--dataset", "eth_ucy", "--data-dir", str(eth_ucy_dir),
-                 "--transitions", "16", "--num-envs", "2", "--eval-episodes", "5", "--heldout", "time", "--quiet",
-                 "--out", str(out)]) == 0
-    summary = json.loads((out / "train.json").read_text())
-    assert summary["options"]["heldout"] == "time" and summary["heldout"]["mode"] == "time"
-    assert "--heldout time" in summary["command"] and "`--heldout time`" in (out / "policy.md").read_text()
+    def spy_train_env(o, episodes):
+        trained_on.append(episodes)
+        return train_env(o, episodes)
+
+    monkeypatch.setattr(runner, "evaluate", spy_evaluate)
+    monkeypatch.setattr(hicrowd, "_train_env", spy_train_env)
+    summary = train(HiCrowdTrainOptions(**{**TINY, "eval_episodes": 5, "transitions": 48}, out=str(tmp_path / "r")))
+    val = get_episodes("synthetic", "val")
+    want = [val[i].name for i in (50, 150, 250, 350, 450)]
+    assert want == [f"synthetic/val/{i:04d}" for i in (50, 150, 250, 350, 450)]
+    points = json.loads((tmp_path / "r" / "curve.json").read_text())["points"]
+    assert len(curve_names) == len(points) >= 2 and all(n == want for n in curve_names)
+    (train_eps,) = trained_on
+    train_names = {ep.name for ep in train_eps}
+    assert len(train_names) == len(get_episodes("synthetic", "train")) == 3000  # the whole train split
+    assert not train_names & set(want) and all(n.startswith("synthetic/train/") for n in train_names)
+    assert summary["val"] == {"episodes": 5, "of": 500}
+    with pytest.raises(ValueError, match="the synthetic val split has only 500 episodes"):
+        train(HiCrowdTrainOptions(**{**TINY, "eval_episodes": 501}, out=str(tmp_path / "big")))
+
+
+def test_eth_ucy_curve_draws_every_scene_of_the_val_split(eth_ucy_dir, tmp_path):
+    """ETH-UCY's val split is ordered by scene: ten evenly spaced episodes come from all five scenes, and none is a
+    training episode."""
+    from crowdzoo.scenarios import get_episodes
+    from crowdzoo.train import scaffold
+
+    run = scaffold.TrainRun("hicrowd", dataset="eth_ucy", setting="offline", transitions=8, unit=4, unit_text="4 envs",
+                            seed=0, eval_episodes=10, command="crowdzoo train hicrowd", label="x", quiet=True,
+                            data_dir=str(eth_ucy_dir), out=str(tmp_path / "eth"))
+    val = get_episodes("eth_ucy", "val", data_dir=str(eth_ucy_dir))
+    names = [ep.name for ep in run.val]
+    assert names == [val[int(i)].name for i in common.evenly_spaced_indices(len(val), 10)]
+    assert {ep.scene for ep in run.val} == {"eth", "hotel", "univ", "zara1", "zara2"}
+    assert all(n.startswith("eth_ucy/val/") for n in names)
+    assert len(run.train) == len(get_episodes("eth_ucy", "train", data_dir=str(eth_ucy_dir)))
+    assert not {ep.name for ep in run.train} & set(names)
 
 
 def test_a_checkpoint_with_pickled_objects_is_refused_without_torchs_advice(tmp_path):

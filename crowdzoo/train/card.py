@@ -2,8 +2,8 @@
 
 `model_card` turns a run's summary (train.json) and curve (curve.json) into markdown: the command that
 reproduces the run, the method's own lines (its trainer's ``rows``), the kept point and the rule that chose it,
-the held-out slice and the curve. ``docs/model_card.py`` reuses it for the shipped cards under ``policies/``,
-adding the test-set evaluation.
+the episodes (the train split, the curve's validation episodes) and the curve. ``docs/model_card.py`` reuses it
+for the shipped cards under ``policies/``, adding the test-set evaluation.
 """
 
 from __future__ import annotations
@@ -27,23 +27,22 @@ def _steps(n) -> str:
 
 
 def data_row(summary: dict) -> str:
-    """The card's line on the episodes: the train split and how its held-out slice was cut."""
-    from crowdzoo.train.common import HELDOUT_TIME_FRACTION
-
-    h = summary["heldout"]
+    """The card's line on the episodes: the train split it trained on and the validation episodes of the curve.
+    A summary without ``"val"`` (a run from before the validation split, `docs/model_card.py`) gives its own
+    line as ``"data"``."""
     ds = DATASET_WORDS.get(summary["dataset"], summary["dataset"])
-    n = h.get("train_episodes")
-    count = f"{n:,} " if isinstance(n, int) else ""
-    if h["mode"] == "time":
-        return (f"the {ds} train split: {h['episodes']} episodes from the last {HELDOUT_TIME_FRACTION:.0%} of each "
-                f"recording's train range held out for the curve (`--heldout time`), and only the {count}episodes "
-                "that end before it trained on")
-    return (f"the {ds} train split: {h['episodes']} evenly spaced episodes held out for the curve, the other "
-            f"{count}trained on (never the test set)")
+    if not summary.get("val"):
+        return summary.get("data") or f"the {ds} train split"
+    v = summary["val"]
+    n = summary.get("train_split_episodes")
+    count = f" ({n:,} episodes)" if isinstance(n, int) else ""
+    of = f" of its {v['of']:,}" if isinstance(v.get("of"), int) else ""
+    return (f"trained on the whole {ds} train split{count}; the curve and the kept point on {v['episodes']} evenly "
+            f"spaced validation episodes{of} (the val split); never the test set")
 
 
 def curve_table(points: Sequence[dict], kept: int | None) -> list[str]:
-    """Markdown rows of the curve: transitions, gradient steps and the held-out metrics, the kept row marked."""
+    """Markdown rows of the curve: transitions, gradient steps and the validation metrics, the kept row marked."""
     lines = ["| transitions | gradient steps | SR | CR | TR | NT (s) | PL (m) | |",
              "|---:|---:|---:|---:|---:|---:|---:|---|"]
     for i, p in enumerate(points):
@@ -51,6 +50,12 @@ def curve_table(points: Sequence[dict], kept: int | None) -> list[str]:
         lines.append(f"| {p['transitions']:,} | {_steps(p['gradient_steps'])} | {_fmt(p['SR'], 2)} | {_fmt(p['CR'], 2)} | "
                      f"{_fmt(p['TR'], 2)} | {_fmt(p['NT'], 1)} | {_fmt(p['PL'], 1)} | {mark} |")
     return lines
+
+
+def _curve_episodes(summary: dict) -> str:
+    """"50 validation episodes" (or, for a run from before the validation split, its ``"curve_episodes"``)."""
+    v = summary.get("val")
+    return f"{v['episodes']} validation episodes" if v else summary.get("curve_episodes", "the curve's episodes")
 
 
 def model_card(summary: dict, curve: dict, *, title: str | None = None, status: str | None = None,
@@ -80,14 +85,14 @@ def model_card(summary: dict, curve: dict, *, title: str | None = None, status: 
     rows += [
         ("seed", str(summary["seed"])),
         ("data", data_row(summary)),
-        ("wall time", f"{summary['wall_time_s']:,.0f} s, {summary['eval_time_s']:,.0f} s of it held-out evaluation"),
+        ("wall time", f"{summary['wall_time_s']:,.0f} s, {summary['eval_time_s']:,.0f} s of it evaluating the curve"),
         ("file", "the weights as plain tensors with JSON metadata, read with `torch.load(weights_only=True)`"),
     ]
     lines = [f"# {title}", "", status, "", "## How it was made", "", "```", command or summary["command"], "```", ""]
     for note in summary.get("card_notes", []):
         lines += [note, ""]
     lines += ["| | |", "|---|---|"] + [f"| {k} | {v} |" for k, v in rows]
-    lines += ["", "## Learning curve (held-out train episodes, deterministic policy, `crowdzoo.eval.runner`)", "",
+    lines += ["", f"## Learning curve ({_curve_episodes(summary)}, deterministic policy, `crowdzoo.eval.runner`)", "",
               f"![curve]({image})", ""]
     lines += curve_table(points, kept)
     return "\n".join(lines) + "\n"
@@ -95,7 +100,7 @@ def model_card(summary: dict, curve: dict, *, title: str | None = None, status: 
 
 def curve_figure(points: Sequence[dict], kept: int, path, *, title: str | None = None,
                  figsize: tuple[float, float] = (9.0, 3.6), dpi: int = 150) -> Path:
-    """``curve.png``: held-out SR, CR and TR (left) and NT (right) against transitions, the kept point ringed and
+    """``curve.png``: validation SR, CR and TR (left) and NT (right) against transitions, the kept point ringed and
     the untrained points hollow."""
     import numpy as np
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -117,7 +122,7 @@ def curve_figure(points: Sequence[dict], kept: int, path, *, title: str | None =
     ax_rate.scatter([sel["transitions"]], [sel["SR"]], s=110, facecolors="none", edgecolors="black", lw=1.3,
                     label="kept (policy.pt)", zorder=3)
     ax_rate.set_ylim(-0.02, 1.02)
-    ax_rate.set_ylabel("held-out rate")
+    ax_rate.set_ylabel("rate on the validation episodes")
     ax_rate.legend(fontsize=8, ncols=2)
     ax_nt.set_ylabel("navigation time NT (s), successes only")
     for ax in (ax_rate, ax_nt):

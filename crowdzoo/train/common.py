@@ -1,16 +1,15 @@
 """Training helpers below the scaffold (`crowdzoo.train.scaffold.TrainRun` uses them; nothing here knows a method).
 
 - `seed_everything`, `torch_threads`: determinism by seed, one torch thread by default (2 shared cores);
-- `split_heldout`, `EpisodeView`: a held-out subset of the *train* split for learning curves (never the test
-  set): evenly spaced episodes, or (`mode="time"`, recorded data) episodes from the end of each recording's
-  train range that share no time step with any training episode;
+- `evenly_spaced`, `EpisodeView`: the learning curve's episodes, evenly spaced episodes of the *val* split (the
+  train split trains whole; the test split is never seen in training);
 - `tensorboard_writer`, `progress_bar`: logging with lazy imports;
 - `EpisodeTracker`, `SB3VecEnv`: episode returns, and a stable-baselines3 `VecEnv` adapter of any crowdzoo
   Gymnasium vector env (terminated vs truncated reach SB3 as `infos[i]["TimeLimit.truncated"]` with
   `infos[i]["terminal_observation"]`);
 - `save_checkpoint`, `load_checkpoint`: re-exported from `crowdzoo.checkpoint`.
 
-The held-out curve itself runs through eval's one episode loop (`crowdzoo.eval.runner.evaluate`), called by the
+The curve itself runs through eval's one episode loop (`crowdzoo.eval.runner.evaluate`), called by the
 scaffold.
 """
 
@@ -80,72 +79,20 @@ class EpisodeView(Sequence):
         return self._episodes[int(self.indices[i])]
 
 
-HELDOUT_MODES = ("spread", "time")
-"""`split_heldout(mode=...)` and `crowdzoo train --heldout`: how the held-out slice is cut from the train split."""
-
-HELDOUT_TIME_FRACTION = 0.2
-"""`mode="time"`: the held-out window is the last 20 % of the steps each recording's train episodes cover."""
-
-
-def check_heldout_mode(mode: str) -> str:
-    """`mode` if it is one of `HELDOUT_MODES`, else a ValueError that lists them."""
-    if mode not in HELDOUT_MODES:
-        raise ValueError(f"unknown held-out mode {mode!r}; valid modes are {list(HELDOUT_MODES)}")
-    return mode
+def evenly_spaced_indices(n: int, k: int) -> np.ndarray:
+    """`k` evenly spaced indices of ``range(n)``, in increasing order: ⌊(i + ½) n / k⌋ for i < k, so a sequence
+    ordered by scene (ETH-UCY's: eth, hotel, univ, zara1, zara2) contributes every scene. ValueError unless
+    1 ≤ k ≤ n."""
+    n, k = int(n), int(k)
+    if not 1 <= k <= n:
+        raise ValueError(f"cannot pick {k} evenly spaced episodes of {n}; ask for 1 to {n}")
+    return np.floor((np.arange(k) + 0.5) * n / k).astype(np.int64)
 
 
-def _spread(n: int, k: int) -> np.ndarray:
-    return np.unique(np.floor((np.arange(k) + 0.5) * n / k).astype(np.int64))
-
-
-def split_heldout(episodes: Sequence, num_heldout: int, mode: str = "spread") -> tuple[EpisodeView, EpisodeView]:
-    """(train, held_out): `num_heldout` episodes of `episodes` are held out for learning curves.
-
-    ``mode="spread"`` (the default): evenly spaced episodes, so that a set ordered by scene (ETH-UCY: eth,
-    hotel, univ, zara1, zara2) contributes every scene to the held-out slice; all the others train. The two
-    never share an episode, but on recorded data they can share pedestrians: a held-out ETH-UCY episode's
-    window of a recording may overlap the windows of training episodes, so the curve reads optimistic.
-
-    ``mode="time"`` (recorded data: episodes with ``step_ranges()``, such as ETH-UCY's): per recording, the
-    last `HELDOUT_TIME_FRACTION` of the steps its episodes cover is the held-out window. The held-out slice is
-    `num_heldout` evenly spaced episodes lying wholly inside their recording's window, and training keeps only
-    the episodes that end before it, so the two share no time step and no pedestrian state; the episodes that
-    straddle the cut are used by neither. Synthetic episodes are independent crowds, so they need no such cut.
-    """
-    check_heldout_mode(mode)
-    n = len(episodes)
-    k = int(num_heldout)
-    if not 0 < k < n:
-        raise ValueError(f"num_heldout must lie in (0, {n}) for a set of {n} episodes, got {num_heldout}")
-    if mode == "spread":
-        held = _spread(n, k)
-        rest = np.setdiff1d(np.arange(n), held)
-        return EpisodeView(episodes, rest), EpisodeView(episodes, held)
-    if not hasattr(episodes, "step_ranges"):
-        raise ValueError("held-out mode 'time' needs recorded episodes (ETH-UCY), whose windows of a recording can "
-                         "overlap; synthetic episodes are independent crowds, so use mode 'spread' for them")
-    rec, first, last = zip(*episodes.step_ranges())  # per episode: recording, first and last step
-    rec, first, last = np.array(rec), np.array(first), np.array(last)
-    recordings = list(dict.fromkeys(rec))  # in order of first appearance
-    cut = np.empty(n)  # per episode: where its recording's held-out window begins
-    for r in recordings:
-        mine = rec == r
-        lo, hi = first[mine].min(), last[mine].max()
-        cut[mine] = hi - HELDOUT_TIME_FRACTION * (hi - lo)
-    before = np.flatnonzero(last < cut)
-    # Each recording gets its share of the k held-out episodes (largest remainder), as it has of the episodes.
-    exact = k * np.array([np.sum(rec == r) for r in recordings], dtype=np.float64) / n
-    quota = np.floor(exact).astype(np.int64)
-    quota[np.argsort(-(exact - quota), kind="stable")[: k - int(quota.sum())]] += 1
-    held = []
-    for r, q in zip(recordings, quota):
-        inside = np.flatnonzero((rec == r) & (first >= cut))
-        if q > inside.size:
-            raise ValueError(f"held-out mode 'time': recording {r!r} has {inside.size} episodes inside its "
-                             f"held-out window, fewer than its share of {q}; ask for fewer held-out episodes")
-        if q:
-            held.append(inside[_spread(inside.size, int(q))])
-    return EpisodeView(episodes, before), EpisodeView(episodes, np.sort(np.concatenate(held)))
+def evenly_spaced(episodes: Sequence, k: int) -> EpisodeView:
+    """`k` evenly spaced episodes of `episodes`, in order (`evenly_spaced_indices`), as a lazy view: the curve's
+    episodes, taken from the val split."""
+    return EpisodeView(episodes, evenly_spaced_indices(len(episodes), k))
 
 
 # ---------------------------------------------------------------------------------------------------- logging

@@ -14,10 +14,10 @@
 * Budget: exactly `--transitions` (a multiple of the 16 envs × 30 steps of one PPO update), trained in one
   ``runner.learn`` call; rsl-rl's logger is the scaffold's (`crowdzoo.train.ppo`).
 
-The rest is the trainer scaffold's (`crowdzoo.train.scaffold.TrainRun`): the held-out slice (`--eval-episodes`,
-default 20, of the train split), the curve (the deterministic `CrowdAttnPolicy` of the current actor through
-`crowdzoo.eval.runner.evaluate`), the kept point (`crowdzoo.train.scaffold.SELECTION`) and the run folder
-``runs/crowdattn/<dataset>_<setting>_<time>/`` (`--out`).
+The rest is the trainer scaffold's (`crowdzoo.train.scaffold.TrainRun`): training on the whole train split,
+the curve on `--eval-episodes` (default 20) evenly spaced episodes of the val split (the deterministic
+`CrowdAttnPolicy` of the current actor through `crowdzoo.eval.runner.evaluate`), the kept point
+(`crowdzoo.train.scaffold.SELECTION`) and the run folder ``runs/crowdattn/<dataset>_<setting>_<time>/`` (`--out`).
 """
 
 from __future__ import annotations
@@ -204,8 +204,10 @@ def _card_rows(cfg: CrowdAttnConfig, B: int) -> list[tuple[str, str]]:
     ]
 
 
-def train(args, config: Config = DEFAULT, cfg: CrowdAttnConfig = CrowdAttnConfig()) -> dict:
-    """One CrowdAttn training run of `crowdzoo train crowdattn` arguments `args`; returns its summary."""
+def train(args, config: Config = DEFAULT, cfg: CrowdAttnConfig = CrowdAttnConfig(), *, episodes=None,
+          val_episodes=None) -> dict:
+    """One CrowdAttn training run of `crowdzoo train crowdattn` arguments `args`; returns its summary.
+    `episodes` and `val_episodes` replace the dataset's train and val splits (`scaffold.TrainRun`)."""
     import crowdzoo
     from crowdzoo.envs.rsl_rl import RslRlVecEnv
     from crowdzoo.train import ppo
@@ -221,7 +223,8 @@ def train(args, config: Config = DEFAULT, cfg: CrowdAttnConfig = CrowdAttnConfig
         "crowdattn", dataset=args.dataset, setting=args.setting, transitions=transitions, unit=per,
         unit_text=f"{B} envs × {STEPS_PER_ENV} steps per PPO update", seed=seed,
         eval_episodes=int(arg(args, "eval_episodes", DEFAULT_EVAL_EPISODES)), eval_points=CURVE_POINTS,
-        heldout=arg(args, "heldout", "spread"), out=getattr(args, "out", None), data_dir=getattr(args, "data_dir", None),
+        out=getattr(args, "out", None), data_dir=getattr(args, "data_dir", None), episodes=episodes,
+        val_episodes=val_episodes,
         config=config, quiet=bool(getattr(args, "quiet", False)), command=scaffold.command_from_args("crowdattn", args, transitions),
         label="CrowdAttn", options={"num_envs": B, "steps_per_env": STEPS_PER_ENV, "ppo": dict(PPO),
                                     "attn": cfg.to_dict()},

@@ -2,7 +2,6 @@
 
     crowdzoo train hicrowd --algo sac|ppo --dataset synthetic|eth_ucy --setting offline|online
         [--lambda-f X] [--transitions N] [--seed S] [--num-envs B] [--out DIR] [--eval-episodes E]
-        [--heldout spread|time]
         [--prior goal|carrot|plan|none] [--prior-anchor W] [--cost paper|nearest|margin|lookahead]
         [--safety all|nearest] [--safety-weight W] [--margin M] [--margin-weight K] [--lookahead S]
         [--lookahead-weight W]
@@ -11,10 +10,11 @@ A transition is one high-level decision (`crowdzoo.envs.hicrowd.HiCrowdDecisionE
 MPC control steps). SAC uses HiCrowd's settings (`SACConfig`: γ 0.99, batch 256, learning rates 3e-4 actor,
 1e-3 critic, 1e-3 entropy temperature, 100k transitions) and one gradient step per transition.
 
-Everything around the learner is the trainer scaffold's (`crowdzoo.train.scaffold.TrainRun`): the held-out
-slice of the train split, the curve (the deployable `HiCrowdPolicy` of the current actor, run on the held-out
-episodes through `crowdzoo.eval.runner.evaluate`), the kept point (`crowdzoo.train.scaffold.SELECTION`), the
-run folder ``runs/hicrowd/<dataset>_<setting>_<time>/`` and its model card. The libraries' own extension
+Everything around the learner is the trainer scaffold's (`crowdzoo.train.scaffold.TrainRun`): training on the
+whole train split, the curve (the deployable `HiCrowdPolicy` of the current actor, run on `--eval-episodes`
+evenly spaced episodes of the val split through `crowdzoo.eval.runner.evaluate`), the kept point
+(`crowdzoo.train.scaffold.SELECTION`), the run folder ``runs/hicrowd/<dataset>_<setting>_<time>/`` and its
+model card. The libraries' own extension
 points carry the rest: SAC is `HiCrowdSAC` (an SB3 `SAC` subclass) with an SB3 callback (`_CurveCallback`) and
 SB3's TensorBoard logger (``tb/sac_1``); PPO is rsl-rl's runner with the scaffold's logger
 (`crowdzoo.train.ppo`).
@@ -61,10 +61,7 @@ class HiCrowdTrainOptions:
     out: str | None = None
     """The run folder; default runs/hicrowd/<dataset>_<setting>_<YYYYmmdd-HHMMSS> (`scaffold.run_folder`)."""
     eval_episodes: int = 50
-    """Held-out train-split episodes per curve point."""
-    heldout: str = "spread"
-    """How the held-out slice is cut (`crowdzoo.train.common.split_heldout`): "spread" (evenly spaced) or "time"
-    (ETH-UCY: the end of each recording's train range, sharing no time step with the training episodes)."""
+    """Validation episodes per curve point, evenly spaced in the val split (`crowdzoo.train.common.evenly_spaced`)."""
     eval_points: int = 10
     """Curve points after the start (every transitions / eval_points, and at the end)."""
     data_dir: str | None = None
@@ -133,9 +130,6 @@ class HiCrowdTrainOptions:
                          else scaffold.check_budget(o.transitions, unit, unit_text))
         if o.eval_episodes < 1 or o.eval_points < 1:
             raise ValueError("eval_episodes and eval_points must be ≥ 1")
-        from crowdzoo.train.common import check_heldout_mode
-
-        check_heldout_mode(o.heldout)
         o.batch_size = int(o.batch_size or cfg.sac.batch_size)
         o.learning_starts = int(o.learning_starts if o.learning_starts is not None
                                 else min(1000, o.transitions // 10))
@@ -188,7 +182,7 @@ def cost_flags(record) -> list[tuple[str, object]]:
 
 
 CLI_FIELDS = ("algo", "dataset", "setting", "lambda_follow", "transitions", "seed", "num_envs", "out",
-              "eval_episodes", "heldout", "data_dir", "backend", "quiet", "prior", "prior_anchor", "cost")
+              "eval_episodes", "data_dir", "backend", "quiet", "prior", "prior_anchor", "cost")
 """`HiCrowdTrainOptions` fields the command line sets; the others are set in code only."""
 
 
@@ -201,8 +195,6 @@ def command_line(raw: HiCrowdTrainOptions, o: HiCrowdTrainOptions) -> str:
         flags.append(("--num-envs", o.num_envs))
     if o.eval_episodes != d.eval_episodes:
         flags.append(("--eval-episodes", o.eval_episodes))
-    if o.heldout != d.heldout:
-        flags.append(("--heldout", o.heldout))
     if o.lambda_follow != DEFAULT.reward.lambda_follow:
         flags.append(("--lambda-f", float(o.lambda_follow)))
     if o.algo == "sac" and o.prior != d.prior:
@@ -349,15 +341,17 @@ def _meta(o: HiCrowdTrainOptions, spec: dict) -> dict:
             "max_humans_observed": int(o.config.world.max_humans_observed)}
 
 
-def _run(raw: HiCrowdTrainOptions, o: HiCrowdTrainOptions, episodes=None) -> tuple[scaffold.TrainRun, list[str]]:
+def _run(raw: HiCrowdTrainOptions, o: HiCrowdTrainOptions, episodes=None,
+         val_episodes=None) -> tuple[scaffold.TrainRun, list[str]]:
     """The scaffold of a run, and the options set in code only (`code_only`)."""
     unit, unit_text = o.unit()
     extra = code_only(raw)
     return scaffold.TrainRun(
         "hicrowd", dataset=o.dataset, setting=o.setting, transitions=o.transitions, unit=unit, unit_text=unit_text,
-        seed=o.seed, eval_episodes=o.eval_episodes, eval_points=o.eval_points, heldout=o.heldout, out=o.out,
+        seed=o.seed, eval_episodes=o.eval_episodes, eval_points=o.eval_points, out=o.out,
         data_dir=o.data_dir, config=o.config, quiet=o.quiet, command=command_line(raw, o), backend=o.backend,
         label=f"HiCrowd {o.algo.upper()}", options=_options_record(o), episodes=episodes,
+        val_episodes=val_episodes,
         torch_threads=o.torch_threads,
     ), extra
 
@@ -545,8 +539,8 @@ def _has_tensorboard() -> bool:
     return importlib.util.find_spec("tensorboard") is not None
 
 
-def train_sac(raw: HiCrowdTrainOptions, o: HiCrowdTrainOptions, episodes=None) -> dict:
-    run, extra = _run(raw, o, episodes)
+def train_sac(raw: HiCrowdTrainOptions, o: HiCrowdTrainOptions, episodes=None, val_episodes=None) -> dict:
+    run, extra = _run(raw, o, episodes, val_episodes)
     with run:
         env = _train_env(o, run.train)
         spec = _actor_spec(o, env, "tanh", "relu")
@@ -560,6 +554,7 @@ def train_sac(raw: HiCrowdTrainOptions, o: HiCrowdTrainOptions, episodes=None) -
 
         callback = _curve_callback(run, model, _deploy(o, spec, net), lambda: actor_state(net()))
         model.learn(total_timesteps=o.transitions, callback=callback, progress_bar=False, tb_log_name="sac")
+        model.logger.dump(model.num_timesteps)  # SB3 writes its log every 4 episodes: the rest, since the last one
         if int(model.num_timesteps) != o.transitions:  # pragma: no cover - the budget is whole env steps
             raise RuntimeError(f"SAC trained {model.num_timesteps} transitions, not {o.transitions}")
         return _finish(run, o, spec, net, model.actor_gradient_steps, extra)
@@ -597,11 +592,11 @@ def ppo_actor(runner, spec: dict):
     return build_actor(spec, state)
 
 
-def train_ppo(raw: HiCrowdTrainOptions, o: HiCrowdTrainOptions, episodes=None) -> dict:
+def train_ppo(raw: HiCrowdTrainOptions, o: HiCrowdTrainOptions, episodes=None, val_episodes=None) -> dict:
     from crowdzoo.envs.rsl_rl import RslRlVecEnv
     from crowdzoo.train import ppo
 
-    run, extra = _run(raw, o, episodes)
+    run, extra = _run(raw, o, episodes, val_episodes)
     with run:
         env = _train_env(o, run.train)
         spec = _actor_spec(o, env, "clip", "elu")
@@ -633,11 +628,12 @@ def train_ppo(raw: HiCrowdTrainOptions, o: HiCrowdTrainOptions, episodes=None) -
 # ---------------------------------------------------------------------------------------------------- entry
 
 
-def train(o: HiCrowdTrainOptions, *, episodes=None) -> dict:
+def train(o: HiCrowdTrainOptions, *, episodes=None, val_episodes=None) -> dict:
     """Run one training (options resolved here) and return its summary (train.json's content). `episodes`
-    replaces the dataset's train split (tests train on a few hand-made episodes)."""
+    replaces the dataset's train split and `val_episodes` its val split, whose evenly spaced episodes the curve
+    runs on (tests pass a few hand-made episodes)."""
     r = o.resolved()
-    return (train_sac if r.algo == "sac" else train_ppo)(o, r, episodes)
+    return (train_sac if r.algo == "sac" else train_ppo)(o, r, episodes, val_episodes)
 
 
 def options_from_args(args) -> HiCrowdTrainOptions:
@@ -650,8 +646,6 @@ def options_from_args(args) -> HiCrowdTrainOptions:
     )
     if getattr(args, "eval_episodes", None) is not None:
         o.eval_episodes = int(args.eval_episodes)
-    if getattr(args, "heldout", None) is not None:
-        o.heldout = args.heldout
     if getattr(args, "prior", None) is not None:
         if o.algo != "sac":
             raise ValueError(f"--prior applies to SAC only; PPO learns the follow point from scratch (got --algo {o.algo})")

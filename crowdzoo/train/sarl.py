@@ -11,18 +11,19 @@
 
 Rewards are CrowdNav's (`crowdzoo.policies.sarl.crowdnav_reward`: 1 at the goal, −0.25 on a collision, the
 discomfort term within 0.2 m of surface gap), computed from the world's events; the collision test is crowdzoo's
-(centre distance < d_c). Episodes: the dataset's train split minus the last `--eval-episodes` (default 20),
-which are held out for the learning curve (SR and returns of the greedy policy vs RL transitions).
+(centre distance < d_c). Episodes: the dataset's whole train split; the learning curve (the greedy policy's
+metrics vs RL transitions) runs on `--eval-episodes` (default 20) evenly spaced episodes of its val split.
 
 Budget: the paper's 5×10^5 RL transitions are beyond a CPU session; `--transitions N` trains exactly N RL
 transitions (a multiple of the B envs stepped together) and scales the IL episodes (3000 × N / 5×10^5, at least
 4), the ε decay (over min(4000 episodes, N/2 transitions)) and the gradient steps (`GRAD_STEPS_PER_TRANSITION`
 instead of CrowdNav's 100 batches per episode) with it.
 
-The rest is the trainer scaffold's (`crowdzoo.train.scaffold.TrainRun`): the held-out slice (`--eval-episodes`,
-default 20, of the train split), the curve (the greedy `SARLPolicy` of the current weights through
-`crowdzoo.eval.runner.evaluate`; its start is the network after imitation learning), the kept point
-(`crowdzoo.train.scaffold.SELECTION`) and the run folder ``runs/sarl/<dataset>_<setting>_<time>/`` (`--out`).
+The rest is the trainer scaffold's (`crowdzoo.train.scaffold.TrainRun`): training on the whole train split,
+the curve on `--eval-episodes` (default 20) evenly spaced episodes of the val split (the greedy `SARLPolicy` of
+the current weights through `crowdzoo.eval.runner.evaluate`; its start is the network after imitation
+learning), the kept point (`crowdzoo.train.scaffold.SELECTION`) and the run folder
+``runs/sarl/<dataset>_<setting>_<time>/`` (`--out`).
 """
 
 from __future__ import annotations
@@ -163,8 +164,10 @@ def _card_rows(sarl: SARLConfig, il_episodes: int, il_states: int, decay: float)
     ]
 
 
-def train(args, config: Config = DEFAULT, sarl: SARLConfig = SARLConfig()) -> dict:
-    """One SARL training run of `crowdzoo train sarl` arguments `args`; returns its summary (train.json)."""
+def train(args, config: Config = DEFAULT, sarl: SARLConfig = SARLConfig(), *, episodes=None,
+          val_episodes=None) -> dict:
+    """One SARL training run of `crowdzoo train sarl` arguments `args`; returns its summary (train.json).
+    `episodes` and `val_episodes` replace the dataset's train and val splits (`scaffold.TrainRun`)."""
     scaffold.check_kinematic(args, "sarl")
     B = int(arg(args, "num_envs", DEFAULT_NUM_ENVS))
     transitions = (scaffold.whole_units(DEFAULT_TRANSITIONS, B) if getattr(args, "transitions", None) is None
@@ -174,7 +177,8 @@ def train(args, config: Config = DEFAULT, sarl: SARLConfig = SARLConfig()) -> di
         "sarl", dataset=args.dataset, setting=args.setting, transitions=transitions, unit=B,
         unit_text=f"{B} envs stepped together", seed=seed,
         eval_episodes=int(arg(args, "eval_episodes", DEFAULT_EVAL_EPISODES)), eval_points=CURVE_POINTS,
-        heldout=arg(args, "heldout", "spread"), out=getattr(args, "out", None), data_dir=getattr(args, "data_dir", None),
+        out=getattr(args, "out", None), data_dir=getattr(args, "data_dir", None), episodes=episodes,
+        val_episodes=val_episodes,
         config=config, quiet=bool(getattr(args, "quiet", False)), command=scaffold.command_from_args("sarl", args, transitions), label="SARL",
         options={"num_envs": B, "grad_steps_per_transition": GRAD_STEPS_PER_TRANSITION, "sarl": sarl.to_dict()},
     )

@@ -17,8 +17,10 @@ What a `TrainRun` owns:
 - **seeding**: Python's, NumPy's and torch's generators from the seed, one torch thread;
 - **the budget**: a run trains exactly the transitions asked for, so they must be a whole number of the
   trainer's collection unit (`check_budget`: SAC and SARL step B envs at once, PPO collects B × S per update);
-- **the held-out split**: `common.split_heldout` of the dataset's *train* split (never the test set);
-- **the curve**: each point runs the held-out episodes once through `crowdzoo.eval.runner.evaluate` (the one
+- **the episodes**: training uses the dataset's whole *train* split; the curve runs on `eval_episodes` evenly
+  spaced episodes of its *val* split (`common.evenly_spaced`, so ETH-UCY's scene-ordered val gives every scene),
+  which is where every choice is made; the test split is never seen here;
+- **the curve**: each point runs the val episodes once through `crowdzoo.eval.runner.evaluate` (the one
   episode loop, as ``crowdzoo eval``) with the deployable policy built from the current weights, and records
   its metrics (SR, CR, TR, NT, PL, MP, FF), the transitions and the gradient steps behind those weights.
   Evaluation leaves the training's random generators as it found them;
@@ -45,10 +47,10 @@ import numpy as np
 from crowdzoo.config import DEFAULT, Config
 from crowdzoo.train import common
 
-SELECTION = ("the best held-out success rate (SR) among the curve points whose weights at least one gradient step "
+SELECTION = ("the best validation success rate (SR) among the curve points whose weights at least one gradient step "
              "has changed, ties broken by the lower navigation time (NT), the latest point winning full ties")
-"""Which curve point's weights ``policy.pt`` keeps, for every method (`select`). The held-out episodes are
-train-split episodes, never the test set. Weights that no gradient step has touched (HiCrowd's untrained actor with
+"""Which curve point's weights ``policy.pt`` keeps, for every method (`select`). The curve runs on val-split
+episodes, never the test set. Weights that no gradient step has touched (HiCrowd's untrained actor with
 its prior, a SAC actor before its first update, PPO's initial network) are never kept, however well they score;
 when no trained point beats the start, the run says so (`Selection.warning`)."""
 
@@ -168,14 +170,12 @@ def command_line(method: str, flags: Sequence[tuple[str, object]]) -> str:
 
 def command_from_args(method: str, args, transitions: int) -> str:
     """The ``crowdzoo train METHOD ...`` line of the flags every trainer shares (dataset, setting, transitions, seed,
-    and num-envs, eval-episodes, heldout, data-dir where given) in command-line arguments `args`."""
+    and num-envs, eval-episodes, data-dir where given) in command-line arguments `args`."""
     flags: list[tuple[str, object]] = [("--dataset", args.dataset), ("--setting", args.setting),
                                        ("--transitions", transitions), ("--seed", int(common.arg(args, "seed", 0)))]
     for flag, name in (("--num-envs", "num_envs"), ("--eval-episodes", "eval_episodes")):
         if getattr(args, name, None) is not None:
             flags.append((flag, int(getattr(args, name))))
-    if common.arg(args, "heldout", "spread") != "spread":
-        flags.append(("--heldout", args.heldout))
     if getattr(args, "data_dir", None) is not None:
         flags.append(("--data-dir", str(args.data_dir)))
     return command_line(method, flags)
@@ -210,7 +210,7 @@ class _PreservedRandomness:
 
 
 class TrainRun:
-    """One training run's scaffold (module docstring): seeding, held-out split, curve, TensorBoard, kept point,
+    """One training run's scaffold (module docstring): seeding, episodes, curve, TensorBoard, kept point,
     run folder, model card.
 
     Args:
@@ -219,26 +219,29 @@ class TrainRun:
         transitions: the budget, a multiple of `unit` (`check_budget`).
         unit, unit_text: transitions collected at once, and how (for the budget's error message).
         seed: seeds Python, NumPy and torch here.
-        eval_episodes, heldout: the held-out slice (`common.split_heldout` of the train split).
+        eval_episodes: the curve's episodes, evenly spaced in the val split (`common.evenly_spaced`).
         eval_points: curve points after the start (every transitions / eval_points, and at the end).
         command: the ``crowdzoo train ...`` line that reproduces the run (the model card shows it).
         label: the progress bar's and the card's name of the run (e.g. "HiCrowd SAC").
         out: the run folder (`run_folder`; default under runs/).
         data_dir: the ETH-UCY folder (else $CROWDZOO_DATA).
-        config: constants of the world the held-out episodes run in.
-        backend: the world the held-out episodes run in (the one training runs in).
+        config: constants of the world the val episodes run in.
+        backend: the world the val episodes run in (the one training runs in).
         quiet: no progress bar.
-        episodes: the train split to cut (default `get_episodes(dataset, "train", ...)`; tests pass small sets).
+        episodes: the training episodes (default `get_episodes(dataset, "train", ...)`, all of them; tests pass
+            small sets).
+        val_episodes: the episodes the curve's are picked from (default `get_episodes(dataset, "val", ...)`).
         options: the trainer's settings, recorded in train.json.
 
-    Attributes: out (the run folder), train and heldout (episode views), writer (TensorBoard), points (the curve).
+    Attributes: out (the run folder), train (the training episodes), val (the curve's episodes), writer
+    (TensorBoard), points (the curve).
     """
 
     def __init__(self, method: str, *, dataset: str, setting: str, transitions: int, unit: int, unit_text: str,
-                 seed: int, eval_episodes: int, command: str, label: str, heldout: str = "spread",
-                 eval_points: int = 10, out: str | Path | None = None, data_dir=None, config: Config = DEFAULT,
-                 quiet: bool = False, episodes: Sequence | None = None, options: dict | None = None,
-                 backend: str = "kinematic", torch_threads: int = 1):
+                 seed: int, eval_episodes: int, command: str, label: str, eval_points: int = 10,
+                 out: str | Path | None = None, data_dir=None, config: Config = DEFAULT, quiet: bool = False,
+                 episodes: Sequence | None = None, val_episodes: Sequence | None = None,
+                 options: dict | None = None, backend: str = "kinematic", torch_threads: int = 1):
         from crowdzoo.humans import SETTINGS
 
         if setting not in SETTINGS:
@@ -250,13 +253,18 @@ class TrainRun:
         self.unit, self.unit_text = int(unit), unit_text
         self.seed, self.command, self.config, self.backend = int(seed), command, config, backend
         self.human_policy = SETTINGS[setting]
-        self.heldout_mode = common.check_heldout_mode(heldout)
         self.options = dict(options or {})
-        if episodes is None:
-            from crowdzoo.scenarios import get_episodes
+        from crowdzoo.scenarios import get_episodes
 
-            episodes = get_episodes(dataset, "train", data_dir=data_dir, config=config)
-        self.train, self.heldout = common.split_heldout(episodes, int(eval_episodes), self.heldout_mode)
+        if val_episodes is None:
+            val_episodes = get_episodes(dataset, "val", data_dir=data_dir, config=config)
+        if int(eval_episodes) > len(val_episodes):
+            raise ValueError(f"--eval-episodes {int(eval_episodes)}: the {dataset} val split has only "
+                             f"{len(val_episodes)} episodes")
+        self.val = common.evenly_spaced(val_episodes, int(eval_episodes))
+        self.val_split_episodes = len(val_episodes)
+        self.train = (get_episodes(dataset, "train", data_dir=data_dir, config=config) if episodes is None
+                      else episodes)
         self.out = run_folder(method, dataset, setting, out)
         common.torch_threads(torch_threads)
         common.seed_everything(self.seed)
@@ -285,19 +293,19 @@ class TrainRun:
 
     def point(self, transitions: int, policy: Callable[[], object], *, gradient_steps: int,
               state: Callable[[], dict]) -> dict:
-        """Evaluate the deployable policy `policy()` (built from the current weights) on the held-out episodes
+        """Evaluate the deployable policy `policy()` (built from the current weights) on the val episodes
         and record the curve point at `transitions`; `gradient_steps` is how many gradient steps have changed those
         weights, `state()` their checkpoint state, taken when the point is the best so far (`SELECTION`)."""
         from crowdzoo.eval.runner import evaluate
 
         t = time.perf_counter()
         with _PreservedRandomness():  # building a network draws from torch's generator; training must not see it
-            result = evaluate(policy(), self.heldout, human_policy=self.human_policy, backend=self.backend,
-                              config=self.config, num_envs=len(self.heldout), progress=False)
+            result = evaluate(policy(), self.val, human_policy=self.human_policy, backend=self.backend,
+                              config=self.config, num_envs=len(self.val), progress=False)
             took = time.perf_counter() - t
             self.eval_time += took
             p = {"transitions": int(transitions), "gradient_steps": int(gradient_steps),
-                 **{k: float(result.metrics[k]) for k in CURVE_METRICS}, "episodes": len(self.heldout),
+                 **{k: float(result.metrics[k]) for k in CURVE_METRICS}, "episodes": len(self.val),
                  "wall_time_s": round(time.perf_counter() - self.t0, 2), "eval_time_s": round(took, 2)}
             self.points.append(p)
             if p["gradient_steps"] > 0 and (self._best is None
@@ -305,8 +313,8 @@ class TrainRun:
                 self._best, self._best_state = len(self.points) - 1, state()
         for k in CURVE_METRICS:
             if math.isfinite(p[k]):
-                self.writer.add_scalar(f"heldout/{k}", p[k], p["transitions"])
-        self.bar.set_postfix_str(f"held-out SR {p['SR']:.2f}", refresh=False)
+                self.writer.add_scalar(f"val/{k}", p[k], p["transitions"])
+        self.bar.set_postfix_str(f"val SR {p['SR']:.2f}", refresh=False)
         while self._next <= transitions:
             self._next += self.every
         return p
@@ -345,7 +353,7 @@ class TrainRun:
         wall = time.perf_counter() - self.t0
         common_meta = {
             "method": self.method, "dataset": self.dataset, "setting": self.setting, "seed": self.seed,
-            "transitions": self.transitions, "heldout": self.heldout_mode, "eval_episodes": len(self.heldout),
+            "transitions": self.transitions, "val_episodes": len(self.val),
             "selection": SELECTION, "selected_at": chosen.point["transitions"], "selected": chosen.point,
             "command": self.command, "wall_time_s": round(wall, 1), "crowdzoo_version": __version__,
         }
@@ -370,8 +378,7 @@ class TrainRun:
         return summary
 
     def _title(self) -> str:
-        slice_ = ", time-disjoint" if self.heldout_mode == "time" else ""
-        return f"{self.label}, {self.dataset} {self.setting}: {len(self.heldout)} held-out train episodes{slice_}"
+        return f"{self.label}, {self.dataset} {self.setting}: {len(self.val)} validation episodes"
 
     def _curve_dict(self, chosen: Selection | None) -> dict:
         out = {"label": self.label, "selection": SELECTION,
@@ -390,7 +397,8 @@ class TrainRun:
             "method": self.method, "label": self.label, "status": status, "command": self.command,
             "dataset": self.dataset, "setting": self.setting, "seed": self.seed, "transitions": self.transitions,
             "collection_unit": f"{self.unit} ({self.unit_text})",
-            "heldout": {"mode": self.heldout_mode, "episodes": len(self.heldout), "train_episodes": len(self.train)},
+            "val": {"episodes": len(self.val), "of": self.val_split_episodes},
+            "train_split_episodes": len(self.train),
             "options": self.options,
             "selection": SELECTION,
             "selected_at": None if chosen is None else chosen.point["transitions"],
@@ -430,9 +438,9 @@ def report(summary: dict) -> None:
 
     sel = summary["selected"]
     print(f"{summary['label']} {summary['dataset']}/{summary['setting']}: {summary['transitions']:,} transitions in "
-          f"{summary['wall_time_s']:.0f} s ({summary['eval_time_s']:.0f} s of it held-out evaluation); final "
+          f"{summary['wall_time_s']:.0f} s ({summary['eval_time_s']:.0f} s of it validation); final "
           f"point {describe(summary['final'])}")
-    print(f"policy.pt keeps the point {describe(sel)} ({sel['gradient_steps']:,} gradient steps): best held-out "
+    print(f"policy.pt keeps the point {describe(sel)} ({sel['gradient_steps']:,} gradient steps): best val "
           "SR, ties by lower NT, latest wins")
     if summary.get("warning"):
         print(f"warning: {summary['warning']}", file=sys.stderr)
