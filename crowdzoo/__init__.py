@@ -26,10 +26,11 @@ def parallel_env(**options):
 
 
 def raw_env(**options):
-    """The AEC form of `parallel_env`, without the order-enforcing wrapper."""
-    from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+    """The AEC form of `parallel_env` (PettingZoo's parallel_to_aec, `CrowdAECEnv`), without the order-enforcing
+    wrapper."""
+    from crowdzoo.envs.crowd_env import CrowdAECEnv
 
-    return parallel_to_aec_wrapper(parallel_env(**options))
+    return CrowdAECEnv(parallel_env(**options))
 
 
 def env(**options):

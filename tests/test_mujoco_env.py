@@ -88,7 +88,7 @@ def test_contact_collision_terminates_and_reports_force():
     assert robot["collision"] and term["robot_0"] and not trunc["robot_0"]
     assert rew["robot_0"] <= env.config.reward.collision_penalty + 1.0  # the penalty (plus being shoved back)
     assert robot["min_distance"] >= WORLD.collision_distance  # no centre distance shows it: the contact did
-    assert trunc["human_0"] and not env.agents
+    assert term["human_0"] and not trunc["human_0"] and not env.agents  # pedestrians end as the robot does
     contact = env.world.contact_info(0)
     assert contact["contact_humans"] == [0]
     assert contact["contact_force"] > 0.0

@@ -1,19 +1,25 @@
-"""The PettingZoo crowd world: the robot and every pedestrian are agents."""
+"""The PettingZoo crowd world: the robot and every pedestrian in the scene are agents."""
 
 from __future__ import annotations
 
-import functools
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
-from crowdzoo.core.observation import observation_dim
+from crowdzoo.core.observation import HUMAN_DIM, ROBOT_DIM, observation_dim
 from crowdzoo.envs.options import EnvOptions
+from crowdzoo.envs.portable import portable_world
 
 ROBOT = "robot_0"
 HUMAN_OBS_DIM = 11
+"""Length of a pedestrian agent's observation (`CrowdParallelEnv`, Observation Space)."""
+STATE_ROBOT_DIM = 8
+"""Robot part of `CrowdParallelEnv.state()`: x, y (m), cos θ, sin θ, v (m/s), ω (rad/s), goal x, y (m)."""
+STATE_HUMAN_DIM = 7
+"""Per pedestrian slot of `CrowdParallelEnv.state()`: x, y (m), v_x, v_y (m/s), destination x, y (m), in scene."""
 
 
 def human_agent(k: int) -> str:
@@ -43,30 +49,111 @@ def check_action(agent: str, action: Any, shape: tuple[int, ...]) -> np.ndarray:
     return a
 
 
+# ---------------------------------------------------------------------------------------------------------- spaces
+def _speed_bounds(robot) -> tuple[float, float]:
+    """Range of the robot's forward speed v (m/s) as observed: the limits, and 0 (at rest after a reset)."""
+    return min(robot.v_min, 0.0), max(robot.v_max, 0.0)
+
+
+def robot_observation_space(config) -> spaces.Box:
+    """The robot's observation Box (layout of `crowdzoo.core.observation`), float32, length 6 + 5K.
+
+    Finite where the quantity is bounded: v in [v_min, v_max] m/s (and 0), ω in [−ω_max, ω_max] rad/s, cos θ and
+    sin θ in [−1, 1], each pedestrian slot's robot-frame position in [−r_obs, r_obs] m (only pedestrians within
+    r_obs are observed; padding is 0), the mask in [0, 1]. Unbounded: the goal (m, robot frame) and the
+    pedestrians' velocities (m/s; recorded tracks bound them by nothing).
+    """
+    K = config.world.max_humans_observed
+    r, ro = config.robot, config.world.observation_radius
+    D = observation_dim(K)
+    low = np.full(D, -np.inf, np.float32)
+    high = np.full(D, np.inf, np.float32)
+    v_lo, v_hi = _speed_bounds(r)
+    low[:4] = (v_lo, -r.omega_max, -1.0, -1.0)
+    high[:4] = (v_hi, r.omega_max, 1.0, 1.0)
+    pos = (ROBOT_DIM + HUMAN_DIM * np.arange(K)[:, None] + np.arange(2)).ravel()  # p_x, p_y of every slot
+    low[pos], high[pos] = -ro, ro
+    low[ROBOT_DIM + HUMAN_DIM * K :], high[ROBOT_DIM + HUMAN_DIM * K :] = 0.0, 1.0
+    return spaces.Box(low, high, dtype=np.float32)
+
+
+def robot_action_space(config) -> spaces.Box:
+    """Box([v_min, −ω_max], [v_max, ω_max]) float32: (v m/s, ω rad/s)."""
+    r = config.robot
+    return spaces.Box(np.array([r.v_min, -r.omega_max], np.float32), np.array([r.v_max, r.omega_max], np.float32))
+
+
+def human_observation_space(config) -> spaces.Box:
+    """A pedestrian agent's observation Box (11,) float32: unbounded positions and velocities (world frame), the
+    robot's velocity within its speed limit per axis, the in-scene flag in [0, 1]."""
+    low = np.full(HUMAN_OBS_DIM, -np.inf, np.float32)
+    high = np.full(HUMAN_OBS_DIM, np.inf, np.float32)
+    vr = max(abs(b) for b in _speed_bounds(config.robot))
+    low[8:10], high[8:10] = -vr, vr
+    low[10], high[10] = 0.0, 1.0
+    return spaces.Box(low, high, dtype=np.float32)
+
+
+def human_action_space(config) -> spaces.Box:
+    """Box(−v_h, v_h, (2,)) float32: a preferred velocity (m/s, world frame), v_h the largest ORCA speed."""
+    vh = max(config.orca.max_speed, config.orca.eth_ucy_max_speed)
+    return spaces.Box(-vh, vh, (2,), np.float32)
+
+
+def state_space(config, max_humans: int) -> spaces.Box:
+    """`CrowdParallelEnv.state()`'s Box, float32, length 8 + 7·max_humans (`STATE_ROBOT_DIM`, `STATE_HUMAN_DIM`)."""
+    D = STATE_ROBOT_DIM + STATE_HUMAN_DIM * max_humans
+    low = np.full(D, -np.inf, np.float32)
+    high = np.full(D, np.inf, np.float32)
+    v_lo, v_hi = _speed_bounds(config.robot)
+    low[2:6] = (-1.0, -1.0, v_lo, -config.robot.omega_max)
+    high[2:6] = (1.0, 1.0, v_hi, config.robot.omega_max)
+    flags = STATE_ROBOT_DIM + STATE_HUMAN_DIM * np.arange(max_humans) + STATE_HUMAN_DIM - 1
+    low[flags], high[flags] = 0.0, 1.0
+    return spaces.Box(low, high, dtype=np.float32)
+
+
 class CrowdParallelEnv(ParallelEnv):
-    """A robot navigating through a crowd, in which every pedestrian is an agent.
+    """A robot navigating through a crowd, in which every pedestrian in the scene is an agent.
 
     ## Description
-    The robot (`robot_0`, a unicycle) must reach its goal through a crowd of pedestrians (`human_<k>`, one per
-    pedestrian of the episode). Episodes come from the synthetic two-flow dataset or from ETH-UCY. Pedestrians
-    follow ORCA (`human_policy="orca"`, the online setting: they react to each other and to the robot) or replay
-    their tracks (`"replay"`, the offline setting). A pedestrian that is given no action follows that built-in
+    The robot (`robot_0`, a unicycle) must reach its goal through a crowd of pedestrians (`human_<k>`, pedestrian
+    k of the episode). Episodes come from the synthetic two-flow dataset or from ETH-UCY. Pedestrians follow ORCA
+    (`human_policy="orca"`, HiCrowd's online setting: they react to each other and to the robot) or replay their
+    tracks (`"replay"`, the offline setting). A pedestrian that is given no action follows that built-in
     behaviour, so `env.step({"robot_0": a})` is a valid step.
+
+    Agents. `possible_agents` is the capacity: `robot_0` and `human_0` … `human_{max_humans−1}`. `agents` holds
+    the robot and the pedestrians in the scene now: a pedestrian joins `agents` at the step it enters (its first
+    observation comes in that step's dicts, with reward 0 and no termination) and leaves when it exits, never
+    to come back. `observation_spaces` / `action_spaces` map every possible agent to its space (one space
+    object for the robot, one shared by all pedestrians), and `observation_space(a)` / `action_space(a)` read
+    them; an agent that is not a possible agent raises KeyError. `observe(a)` answers for every possible agent
+    (an absent one observes zeros), and so does the AEC form's `observe` (`crowdzoo.env`, `CrowdAECEnv`).
+    `state()` is the global state (`state_space`).
 
     ## Action Space
     - `robot_0`: Box([0, −3.14], [1, 3.14]): (v m/s, ω rad/s). Out-of-range values are clipped to the limits.
     - `human_<k>`: Box(−v_max, v_max, (2,)): a preferred velocity (m/s, world frame). With ORCA it replaces the
       pedestrian's preferred velocity for that step (ORCA still avoids collisions); with replay it overrides the
-      replay for that step (the pedestrian moves by action·dt, then returns to its track). An action given to a
-      pedestrian that is not in the scene (not entered yet) is ignored.
-    A NaN, inf or wrongly shaped action raises ValueError naming the agent.
+      replay for that step (the pedestrian moves by action·dt, then returns to its track).
+    Actions for possible agents that are not in `agents` (not entered yet, already gone) are ignored, as
+    PettingZoo's `aec_to_parallel` ignores them, so a learner may send every possible agent's action. A NaN, inf
+    or wrongly shaped action for an agent in `agents`, or an action for a name that is not a possible agent,
+    raises ValueError naming it (and the env does not step).
 
     ## Observation Space
     - `robot_0`: Box of length 6 + 5K, float32: speed, turn rate, heading (cos, sin), the goal in the robot
       frame, then the K nearest pedestrians within r_obs as (p, v) in the robot frame and a mask
-      (`crowdzoo.core.observation` documents the layout; padding is zero with mask 0).
+      (`crowdzoo.core.observation` documents the layout; padding is zero with mask 0). Bounds
+      (`robot_observation_space`): v in [v_min, v_max], ω in [−ω_max, ω_max], cos/sin in [−1, 1], pedestrian
+      positions in [−r_obs, r_obs], mask in [0, 1]; goal and pedestrian velocities unbounded.
     - `human_<k>`: Box of length 11, float32, world frame: own position (2), velocity (2), destination (2), robot
-      position relative to it (2), robot velocity (2), and 1.0 when in the scene, else 0.0.
+      position relative to it (2), robot velocity (2, within ±v_max), and 1.0 when in the scene, else 0.0
+      (the observation of its exit step has 0.0; an absent pedestrian observes zeros).
+    - `state()`: Box of length 8 + 7·max_humans, float32, world frame: robot x, y (m), cos θ, sin θ, v (m/s),
+      ω (rad/s), goal x, y (m); then per pedestrian slot k: x, y (m), v_x, v_y (m/s), destination x, y (m), 1.0
+      when in the scene (a slot not in the scene is all zeros).
 
     ## Rewards
     `robot_0`: λ_d · goal progress (m) per step, plus `RewardConfig.goal_reward` on the goal and
@@ -76,28 +163,43 @@ class CrowdParallelEnv(ParallelEnv):
     ## Starting State
     `reset(seed=s)` draws an episode from the set (`dataset`, `split`) with a generator seeded by s;
     `reset(options={"episode": i})` starts episode i. The robot starts at the episode's start facing the goal,
-    at rest; pedestrians start where their tracks start.
+    at rest; pedestrians start where their tracks start, and `agents` holds those in the scene at t = 0.
 
     ## Episode End
     The robot *terminates* on reaching the goal or on a collision (centre distance < d_c = 0.5 m; with
     `backend="mujoco"`, a robot–pedestrian contact, reported in `info` as `contact_force` (N) and
-    `contact_humans`); a collision ends the episode, unlike the public HiCrowd code. It is *truncated* at the time limit (3× the straight-line
-    time). When the robot is done every remaining pedestrian is truncated and `agents` empties. A pedestrian that
-    leaves the scene earlier (end of its track, or arrival at its destination under ORCA) terminates.
-    `infos["robot_0"]` carries what the metrics need: `collision`, `goal`, `timeout`, `min_distance`,
-    `path_length`, `speed`, `time`, `episode`.
+    `contact_humans`); a collision ends the episode, unlike the public HiCrowd code. It is *truncated* at the
+    time limit (3× the straight-line time). When the robot is done, every pedestrian in the scene ends with the
+    robot's flags (terminated with it on goal or collision, truncated with it at the time limit), so all agents
+    of the last step agree, and `agents` empties. A pedestrian that leaves the scene earlier (end of its track,
+    or arrival at its destination under ORCA) terminates.
+    `infos["robot_0"]` carries what the metrics need: `collision`, `goal`, `timeout`, `speed` (m/s), `time` (s),
+    `episode_id` (the episode's name, a str) and `episode_index` (its index in the set); per step,
+    `path_length` (m travelled in the step) and `min_distance` (m, robot–pedestrian centre distance after the
+    step, inf with nobody in the scene); over the episode so far, `episode_path_length` (m, the sum of the
+    steps') and `episode_min_distance` (m, the smallest since the reset, the reset state included). At the
+    episode's end the `episode_*` values are `crowdzoo eval`'s PL and MP of the episode, bit for bit.
 
     ## Arguments
     `crowdzoo.parallel_env(**options)`; options (see `crowdzoo.envs.options.EnvOptions`):
     `dataset="synthetic"`, `human_policy="orca"`, `backend="kinematic"`, `max_humans_observed=10`,
-    `max_humans=200` (the capacity of `possible_agents`), `render_mode=None`, `split="train"`, `data_dir=None`, `episodes=None`, `config=crowdzoo.config.DEFAULT`.
-    An unknown option raises TypeError listing the valid ones.
+    `max_humans=200` (the capacity of `possible_agents`), `render_mode=None`, `split="train"`, `data_dir=None`,
+    `episodes=None`, `config=crowdzoo.config.DEFAULT`. An unknown option raises TypeError listing the valid ones.
+    The env pickles with the standard library (both backends), and a copy goes on as the original would.
 
     ## Version History
+    - v1: pedestrians are in `agents` only while in the scene (they join when they enter); actions for absent
+      possible agents are ignored; at the robot's end the pedestrians share its terminated/truncated flags;
+      `observation_spaces`, `action_spaces`, `state()`, `state_space`, `observe()`; finite observation bounds;
+      `observation_space` of a name that is not a possible agent raises KeyError; the robot's info key
+      `episode` is now `episode_id` (`episode` is reserved by Gymnasium's and SB3's episode statistics), with
+      `episode_index`, `episode_path_length` and `episode_min_distance` added; the env pickles (MuJoCo too) and
+      no cache keeps it alive. Rewards, the robot's observations and the dynamics are unchanged.
     - v0: initial release.
     """
 
-    metadata = {"name": "crowdzoo_v0", "render_modes": ["rgb_array", "human"], "render_fps": 10, "is_parallelizable": True}
+    metadata = {"name": "crowdzoo_v1", "render_modes": ["rgb_array", "human"], "render_fps": 10,
+                "is_parallelizable": True}
 
     def __init__(self, **options: Any):
         self.options = EnvOptions.from_kwargs(options)
@@ -107,28 +209,42 @@ class CrowdParallelEnv(ParallelEnv):
         self.world = self.options.make_world(1)
         self._rng = np.random.default_rng()
         self.possible_agents = [ROBOT] + [human_agent(k) for k in range(self.options.max_humans)]
+        self._slot = {a: i - 1 for i, a in enumerate(self.possible_agents)}  # robot_0: -1, human_k: k
+        robot_obs, robot_act = robot_observation_space(self.config), robot_action_space(self.config)
+        human_obs, human_act = human_observation_space(self.config), human_action_space(self.config)
+        self.observation_spaces = {a: human_obs for a in self.possible_agents[1:]}
+        self.observation_spaces[ROBOT] = robot_obs
+        self.action_spaces = {a: human_act for a in self.possible_agents[1:]}
+        self.action_spaces[ROBOT] = robot_act
+        self.state_space = state_space(self.config, self.options.max_humans)
         self.agents = []
+        self.episode = None
+        self.episode_index = -1
         self._trail: list[np.ndarray] = []
         self._human_trail: list[np.ndarray] = []
         self._fig = None
-        K = self.config.world.max_humans_observed
-        r = self.config.robot
-        self._robot_obs_space = spaces.Box(-np.inf, np.inf, (observation_dim(K),), np.float32)
-        self._robot_act_space = spaces.Box(
-            np.array([r.v_min, -r.omega_max], np.float32), np.array([r.v_max, r.omega_max], np.float32)
-        )
-        vh = max(self.config.orca.max_speed, self.config.orca.eth_ucy_max_speed)
-        self._human_obs_space = spaces.Box(-np.inf, np.inf, (HUMAN_OBS_DIM,), np.float32)
-        self._human_act_space = spaces.Box(-vh, vh, (2,), np.float32)
+
+    @property
+    def episodes(self):
+        """The episode set `reset` draws from (a sequence of `crowdzoo.core.episode.Episode`)."""
+        return self._episodes
 
     # ------------------------------------------------------------------ spaces
-    @functools.lru_cache(maxsize=None)
-    def observation_space(self, agent: str) -> spaces.Space:
-        return self._robot_obs_space if agent == ROBOT else self._human_obs_space
+    def _not_possible(self, agent: Any) -> str:
+        return (f"{agent!r} is not a possible agent of this env (robot_0, human_0 … "
+                f"human_{self.options.max_humans - 1})")
 
-    @functools.lru_cache(maxsize=None)
+    def observation_space(self, agent: str) -> spaces.Space:
+        try:
+            return self.observation_spaces[agent]
+        except (KeyError, TypeError):
+            raise KeyError(self._not_possible(agent)) from None
+
     def action_space(self, agent: str) -> spaces.Space:
-        return self._robot_act_space if agent == ROBOT else self._human_act_space
+        try:
+            return self.action_spaces[agent]
+        except (KeyError, TypeError):
+            raise KeyError(self._not_possible(agent)) from None
 
     # ------------------------------------------------------------------ api
     def reset(self, seed: int | None = None, options: dict | None = None):
@@ -141,18 +257,22 @@ class CrowdParallelEnv(ParallelEnv):
                 raise ValueError(f"episode index {index} out of range [0, {len(self._episodes)})")
         else:
             index = int(self._rng.integers(len(self._episodes)))
-        self.episode = self._episodes[index]
-        n = self.episode.num_humans
+        episode = self._episodes[index]
+        n = episode.num_humans
         if n > self.options.max_humans:
-            raise ValueError(f"episode {self.episode.name!r} has {n} pedestrians, more than max_humans="
+            raise ValueError(f"episode {episode.name!r} has {n} pedestrians, more than max_humans="
                              f"{self.options.max_humans}; pass a larger max_humans")
-        self.world.reset([self.episode])
-        self.agents = [ROBOT] + [human_agent(k) for k in range(n)]
-        self._human_index = {human_agent(k): k for k in range(n)}
-        self._entered = self.world.human_active[0, :n].copy()
-        self._trail = [self.world.robot_pose[0, :2].copy()]
-        self._human_trail = [np.where(self.world.human_active[0, :n, None], self.world.human_pos[0, :n], np.nan)]
-        obs = self._observations()
+        self.world.reset([episode])
+        self.episode, self.episode_index = episode, index
+        w = self.world
+        active = w.human_active[0, :n]
+        self._joined = active.copy()
+        self.agents = [ROBOT] + [human_agent(k) for k in np.flatnonzero(active)]
+        self._path_total = 0.0
+        self._min_total = float(w.min_human_distance()[0])
+        self._trail = [w.robot_pose[0, :2].copy()]
+        self._human_trail = [np.where(active[:, None], w.human_pos[0, :n], np.nan)]
+        obs = self._observations(self.agents)
         infos = {a: {} for a in self.agents}
         infos[ROBOT] = self._robot_info(None)
         return obs, infos
@@ -160,75 +280,124 @@ class CrowdParallelEnv(ParallelEnv):
     def step(self, actions: dict[str, Any]):
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
-        unknown = sorted(set(actions) - set(self.agents))
+        unknown = sorted(str(a) for a in actions if not isinstance(a, str) or a not in self._slot)
         if unknown:
-            raise ValueError(f"actions given for agents not in the episode: {unknown}")
+            raise ValueError(f"actions given for agents that are not possible agents of this env: {unknown} "
+                             f"(robot_0, human_0 … human_{self.options.max_humans - 1})")
+        live = self.agents
+        in_scene = set(live)
         w = self.world
         robot_action = np.zeros((1, 2))
-        if ROBOT in actions and actions[ROBOT] is not None:
+        if actions.get(ROBOT) is not None:
             robot_action[0] = check_action(ROBOT, actions[ROBOT], (2,))
         pref = override = None
-        human_actions = [(a, u) for a, u in actions.items() if a != ROBOT and u is not None]
+        human_actions = [(a, u) for a, u in actions.items() if a != ROBOT and u is not None and a in in_scene]
         if human_actions:
             pref = np.zeros((1, w.N, 2))
             override = np.zeros((1, w.N), bool)
             for agent, u in human_actions:
-                k = self._human_index[agent]
+                k = self._slot[agent]
                 pref[0, k] = check_action(agent, u, (2,))
                 override[0, k] = True
         events = w.step(robot_action, pref, override)
         n = self.episode.num_humans
+        active = w.human_active[0, :n]
         self._trail.append(w.robot_pose[0, :2].copy())
-        self._human_trail.append(np.where(w.human_active[0, :n, None], w.human_pos[0, :n], np.nan))
+        self._human_trail.append(np.where(active[:, None], w.human_pos[0, :n], np.nan))
+        self._path_total += float(events.path_length[0])
+        self._min_total = min(self._min_total, float(events.min_distance[0]))
 
         done = bool(events.done[0])
-        reward = float(navigation_reward(events, self.config.reward)[0])
-        obs = self._observations()
-        rewards = {a: 0.0 for a in self.agents}
-        rewards[ROBOT] = reward
-        terminations = {a: False for a in self.agents}
-        truncations = {a: False for a in self.agents}
-        infos = {a: {} for a in self.agents}
+        robot_term, robot_trunc = bool(events.terminated[0]), bool(events.timeout[0])
+        terminations = dict.fromkeys(live, False)
+        truncations = dict.fromkeys(live, False)
+        terminations[ROBOT], truncations[ROBOT] = robot_term, robot_trunc
+        entered: list[str] = []
+        if done:
+            for agent in live[1:]:
+                terminations[agent], truncations[agent] = robot_term, robot_trunc
+        else:
+            for agent in live[1:]:
+                if not active[self._slot[agent]]:
+                    terminations[agent] = True  # left the scene
+            new = active & ~self._joined
+            self._joined |= active
+            entered = [human_agent(k) for k in np.flatnonzero(new)]
+            terminations.update(dict.fromkeys(entered, False))
+            truncations.update(dict.fromkeys(entered, False))
+        out = live + entered
+        obs = self._observations(out)
+        rewards = dict.fromkeys(out, 0.0)
+        rewards[ROBOT] = float(navigation_reward(events, self.config.reward)[0])
+        infos = {a: {} for a in out}
         infos[ROBOT] = self._robot_info(events)
-        terminations[ROBOT] = bool(events.terminated[0])
-        truncations[ROBOT] = bool(events.timeout[0])
-        active = w.human_active[0, :n]
-        self._entered |= active
-        for agent in self.agents[1:]:
-            k = self._human_index[agent]
-            if done:
-                truncations[agent] = True
-            elif self._entered[k] and not active[k]:
-                terminations[agent] = True  # left the scene
-        self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
+        stay = [a for a in out if not (terminations[a] or truncations[a])]
+        self.agents = sorted(stay, key=self._slot.__getitem__)
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terminations, truncations, infos
 
-    # ------------------------------------------------------------------ helpers
-    def _observations(self) -> dict[str, np.ndarray]:
+    def observe(self, agent: str) -> np.ndarray:
+        """The current observation of any possible agent (a new array). A pedestrian that is not in `agents`
+        (not entered yet, gone, or beyond this episode's crowd) observes zeros; a name that is not a possible
+        agent raises KeyError."""
+        if not isinstance(agent, str) or agent not in self._slot:
+            raise KeyError(self._not_possible(agent))
+        if self.episode is None:
+            raise RuntimeError("observe() called before reset()")
+        k = self._slot[agent]
+        if k < 0:
+            return self.world.observe()[0][0]
+        if agent not in self.agents:
+            return np.zeros(HUMAN_OBS_DIM, np.float32)
+        return self._human_observations(np.array([k]))[0]
+
+    def state(self) -> np.ndarray:
+        """The global state (`state_space`; layout in the class docstring, Observation Space). Shape:
+        (8 + 7·max_humans,), float32, world frame."""
+        if self.episode is None:
+            raise RuntimeError("state() called before reset()")
         w = self.world
-        robot_obs, self._observed_index = w.observe()
-        obs = {ROBOT: robot_obs[0]}
+        s = np.zeros(self.state_space.shape, np.float32)
+        th = w.robot_pose[0, 2]
+        s[:STATE_ROBOT_DIM] = (*w.robot_pose[0, :2], np.cos(th), np.sin(th), *w.robot_control[0], *w.robot_goal[0])
         n = self.episode.num_humans
-        if n:
-            rp = w.robot_pose[0, :2]
-            rv = w.robot_velocity()[0]
-            h = np.zeros((n, HUMAN_OBS_DIM), np.float32)
-            h[:, 0:2] = w.human_pos[0, :n]
-            h[:, 2:4] = w.human_vel[0, :n]
-            h[:, 4:6] = w.human_goal[0, :n]
-            h[:, 6:8] = rp - w.human_pos[0, :n]
-            h[:, 8:10] = rv
-            h[:, 10] = w.human_active[0, :n]
-            for agent in self.agents[1:]:
-                obs[agent] = h[self._human_index[agent]]
+        act = w.human_active[0, :n]
+        rows = s[STATE_ROBOT_DIM:].reshape(self.options.max_humans, STATE_HUMAN_DIM)
+        rows[:n, 0:2] = w.human_pos[0, :n]
+        rows[:n, 2:4] = w.human_vel[0, :n]
+        rows[:n, 4:6] = w.human_goal[0, :n]
+        rows[:n, 6] = 1.0
+        rows[:n][~act] = 0.0
+        return s
+
+    # ------------------------------------------------------------------ helpers
+    def _human_observations(self, ks: np.ndarray) -> np.ndarray:
+        """Observations of pedestrians `ks` (M,) in the current state. Shape: (M, 11), float32."""
+        w = self.world
+        h = np.zeros((len(ks), HUMAN_OBS_DIM), np.float32)
+        h[:, 0:2] = w.human_pos[0, ks]
+        h[:, 2:4] = w.human_vel[0, ks]
+        h[:, 4:6] = w.human_goal[0, ks]
+        h[:, 6:8] = w.robot_pose[0, :2] - w.human_pos[0, ks]
+        h[:, 8:10] = w.robot_velocity()[0]
+        h[:, 10] = w.human_active[0, ks]
+        return h
+
+    def _observations(self, agents: list[str]) -> dict[str, np.ndarray]:
+        robot_obs, self._observed_index = self.world.observe()
+        obs = {ROBOT: robot_obs[0]}
+        humans = [a for a in agents if a != ROBOT]
+        if humans:
+            h = self._human_observations(np.array([self._slot[a] for a in humans]))
+            obs.update(zip(humans, h))
         return obs
 
     def _robot_info(self, events) -> dict[str, Any]:
         w = self.world
         info = {
-            "episode": self.episode.name,
+            "episode_id": self.episode.name,
+            "episode_index": self.episode_index,
             "time": float(w.t[0] * self.config.world.dt),
             "speed": float(w.robot_control[0, 0]),
             "min_distance": float(w.min_human_distance()[0]),
@@ -236,6 +405,8 @@ class CrowdParallelEnv(ParallelEnv):
             "goal": False,
             "timeout": False,
             "path_length": 0.0,
+            "episode_path_length": self._path_total,
+            "episode_min_distance": self._min_total,
         }
         if hasattr(w, "contact_info"):  # physics backend: the contact behind a collision
             info.update(w.contact_info(0))
@@ -248,6 +419,13 @@ class CrowdParallelEnv(ParallelEnv):
                 min_distance=float(events.min_distance[0]),
             )
         return info
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["world"] = portable_world(self.world)
+        state["_fig"] = None  # a window does not travel
+        state.pop("_img", None)
+        return state
 
     def frame_data(self):
         """The current state as `crowdzoo.viz.frames.FrameData` (for pictures)."""
@@ -305,6 +483,17 @@ class CrowdParallelEnv(ParallelEnv):
 
             plt.close(self._fig)
             self._fig = None
+
+
+
+class CrowdAECEnv(parallel_to_aec_wrapper):
+    """The AEC form of `CrowdParallelEnv`: PettingZoo's `parallel_to_aec_wrapper`, whose `observe` also answers
+    for a possible agent that is not in the scene (zeros, `CrowdParallelEnv.observe`) where PettingZoo's raises
+    KeyError."""
+
+    def observe(self, agent):
+        obs = getattr(self, "_observations", {})
+        return obs[agent] if agent in obs else self.env.observe(agent)
 
 
 def episode_extent(episode, margin: float = 1.0) -> tuple[float, float, float, float]:

@@ -15,7 +15,8 @@ RENDER_MODES = ("rgb_array", "human")
 
 @dataclass(frozen=True)
 class EnvOptions:
-    """Options of `crowdzoo.parallel_env`, `crowdzoo.env` and `crowdzoo.vector_env`."""
+    """Options of `crowdzoo.parallel_env`, `crowdzoo.env`, `crowdzoo.vector_env` and ``crowdzoo/Crowd-v0``
+    (which takes HiCrowd's `setting` in place of `human_policy`)."""
 
     dataset: str = "synthetic"
     """Episode source: "synthetic" (two opposing flows) or "eth_ucy" (needs the data folder)."""
@@ -29,7 +30,8 @@ class EnvOptions:
     """Capacity of `possible_agents`: robot_0 and human_0 … human_{max_humans−1}. An episode with more
     pedestrians raises ValueError."""
     render_mode: str | None = None
-    """None, "rgb_array" (frames as (H, W, 3) uint8) or "human" (a matplotlib window)."""
+    """None, "rgb_array" (frames as (H, W, 3) uint8) or "human" (a matplotlib window). The vector env draws
+    nothing and takes None only."""
     split: str = "train"
     """Which episode set to draw from: "train" or "test"."""
     data_dir: str | None = None

@@ -5,12 +5,28 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
 
-from crowdzoo.core.observation import observation_dim
-from crowdzoo.envs.crowd_env import navigation_reward
+from crowdzoo.envs.crowd_env import navigation_reward, robot_action_space, robot_observation_space
 from crowdzoo.envs.options import EnvOptions
+from crowdzoo.envs.portable import portable_world
+
+AUTORESET_MODES = (AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP)
+"""The autoreset modes `CrowdVectorEnv` offers (SAME_STEP, the default, and NEXT_STEP)."""
+
+
+def parse_autoreset_mode(value: AutoresetMode | str) -> AutoresetMode:
+    """`value` as an `AutoresetMode` of `AUTORESET_MODES`: the enum, its value ("SameStep", "NextStep") or its
+    name in any case ("same_step", "next_step"); else ValueError listing the valid ones."""
+    if isinstance(value, AutoresetMode):
+        mode = value
+    else:
+        by_name = {m.name.lower(): m for m in AutoresetMode} | {m.value.lower(): m for m in AutoresetMode}
+        mode = by_name.get(str(value).lower())
+    if mode not in AUTORESET_MODES:
+        raise ValueError(f"autoreset_mode must be one of {[m.name for m in AUTORESET_MODES]}, got {value!r}")
+    return mode
 
 
 class CrowdVectorEnv(VectorEnv):
@@ -23,10 +39,13 @@ class CrowdVectorEnv(VectorEnv):
 
     ## Action Space
     Box([0, −3.14], [1, 3.14]) per env: (v m/s, ω rad/s); out-of-range values are clipped. Batched: (B, 2).
-    NaN, inf or a wrong shape raises ValueError naming the env.
+    NaN, inf or a wrong shape raises ValueError naming the env (under NEXT_STEP, the action of an env that is
+    being reset is ignored and not checked).
 
     ## Observation Space
-    Box(6 + 5K) float32 per env, the robot observation of `crowdzoo.core.observation`. Batched: (B, 6 + 5K).
+    Box(6 + 5K) float32 per env, the robot observation of `crowdzoo.core.observation`, with the finite bounds of
+    `crowdzoo.envs.crowd_env.robot_observation_space` (speed, turn rate, heading, pedestrian positions within
+    r_obs, mask). Batched: (B, 6 + 5K).
 
     ## Rewards
     As `crowdzoo.parallel_env`'s robot: λ_d · progress + goal reward / collision penalty.
@@ -36,39 +55,69 @@ class CrowdVectorEnv(VectorEnv):
     from the set. `reset(options={"episodes": [i_0, ..., i_{B-1}]})` starts the given episode indices.
 
     ## Episode End
-    terminated = goal or collision, truncated = time limit. Autoreset is same-step
-    (`AutoresetMode.SAME_STEP`): a finished env returns the first observation of its next episode, with the
-    final observation in `infos["final_obs"]` and the final info in `infos["final_info"]`. `infos` hold per-env
-    arrays `collision`, `goal`, `timeout`, `min_distance`, `path_length`, `speed`, `episode_index`.
+    terminated = goal or collision, truncated = time limit. `autoreset_mode` (the attribute and
+    `metadata["autoreset_mode"]`) says how a finished env starts its next episode:
+
+    - `AutoresetMode.SAME_STEP` (default): the finishing step returns the first observation of the next
+      episode, with the final observation in `infos["final_obs"]` and the final info in `infos["final_info"]`
+      (masks `_final_obs`, `_final_info`); the other `infos` arrays hold the finished episode's values, except
+      `episode_index`, which names the new episode.
+    - `AutoresetMode.NEXT_STEP`: the finishing step returns the final observation and info; the next `step`
+      ignores that env's action and returns the first observation of its next episode, reward 0, not
+      terminated, not truncated, with that episode's first info. Each env draws the same episodes as under
+      SAME_STEP.
+
+    `infos` hold per-env arrays: `collision`, `goal`, `timeout` (bool); `speed` (m/s); `episode_index`;
+    per step, `path_length` (m travelled in the step) and `min_distance` (m, robot–pedestrian centre distance
+    after it, inf with nobody in the scene); over the episode so far, `episode_path_length` (m) and
+    `episode_min_distance` (m, the reset state included), which at an episode's end are `crowdzoo eval`'s PL
+    and MP of it. The MuJoCo backend adds `contact_force` (N) and `contact_humans`.
 
     ## Arguments
-    `crowdzoo.vector_env(num_envs=8, **options)`, with the options of `crowdzoo.parallel_env`.
+    `crowdzoo.vector_env(num_envs=8, *, autoreset_mode=AutoresetMode.SAME_STEP, **options)`, with the options of
+    `crowdzoo.parallel_env`; `render_mode` must be None (the vector env draws nothing: render one env with
+    `crowdzoo.parallel_env(render_mode=...)` or `gymnasium.make("crowdzoo/Crowd-v0", render_mode=...)`).
+    NEXT_STEP is offered by this class's own `step`; a subclass with its own step loop (HiCrowd's decision env)
+    offers SAME_STEP only. The env pickles with the standard library (both backends).
 
     ## Version History
+    - v1: `autoreset_mode` attribute and NEXT_STEP autoreset beside SAME_STEP; a `render_mode` is refused
+      instead of rendering nothing; finite observation bounds; `episode_path_length` and
+      `episode_min_distance` in `infos`; the env pickles (MuJoCo too). Rewards, observations and the dynamics
+      are unchanged.
     - v0: initial release.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
-    def __init__(self, num_envs: int = 8, **options: Any):
+    def __init__(self, num_envs: int = 8, *, autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP,
+                 **options: Any):
         self.options = EnvOptions.from_kwargs(options)
+        if self.options.render_mode is not None:
+            raise ValueError(
+                f"the vector env draws no frames, render_mode must be None (got {self.options.render_mode!r}); "
+                "render one env with crowdzoo.parallel_env(render_mode=...) or "
+                "gymnasium.make('crowdzoo/Crowd-v0', render_mode=...)")
+        mode = parse_autoreset_mode(autoreset_mode)
+        if mode is not AutoresetMode.SAME_STEP and type(self).step is not CrowdVectorEnv.step:
+            raise ValueError(f"{type(self).__name__} offers only AutoresetMode.SAME_STEP, got {mode}")
+        self.autoreset_mode = mode
+        """How a finished env starts its next episode (see Episode End)."""
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
+        self.render_mode = None
         self.config = self.options.resolved_config
         self.num_envs = int(num_envs)
         self.world = self.options.make_world(self.num_envs)
         self._episodes = self.options.episode_set()
-        K = self.config.world.max_humans_observed
-        r = self.config.robot
-        self.single_observation_space = spaces.Box(-np.inf, np.inf, (observation_dim(K),), np.float32)
-        self.single_action_space = spaces.Box(
-            np.array([r.v_min, -r.omega_max], np.float32), np.array([r.v_max, r.omega_max], np.float32)
-        )
-        self.observation_space = spaces.Box(-np.inf, np.inf, (self.num_envs, observation_dim(K)), np.float32)
-        self.action_space = spaces.Box(
-            np.tile(self.single_action_space.low, (self.num_envs, 1)),
-            np.tile(self.single_action_space.high, (self.num_envs, 1)),
-        )
+        self.single_observation_space = robot_observation_space(self.config)
+        self.single_action_space = robot_action_space(self.config)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._rngs = [np.random.default_rng(s) for s in np.random.SeedSequence().spawn(self.num_envs)]
         self.episode_index = np.zeros(self.num_envs, np.int64)
+        self._path_total = np.zeros(self.num_envs)
+        self._min_total = np.full(self.num_envs, np.inf)
+        self._pending = np.zeros(self.num_envs, bool)  # NEXT_STEP: envs the next step resets
 
     def _draw(self, env_ids) -> list:
         eps = []
@@ -77,6 +126,12 @@ class CrowdVectorEnv(VectorEnv):
             self.episode_index[b] = i
             eps.append(self._episodes[i])
         return eps
+
+    def _start(self, env_ids: np.ndarray) -> None:
+        """Reset envs `env_ids` to their next drawn episodes (and their episode totals)."""
+        self.world.reset(self._draw(env_ids), env_ids)
+        self._path_total[env_ids] = 0.0
+        self._min_total[env_ids] = self.world.min_human_distance()[env_ids]
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if seed is not None:
@@ -89,8 +144,11 @@ class CrowdVectorEnv(VectorEnv):
                 raise ValueError(f"options['episodes'] must list {self.num_envs} episode indices")
             self.episode_index[:] = idx
             self.world.reset([self._episodes[int(i)] for i in idx], ids)
+            self._path_total[:] = 0.0
+            self._min_total[:] = self.world.min_human_distance()
         else:
-            self.world.reset(self._draw(ids), ids)
+            self._start(ids)
+        self._pending[:] = False
         obs, _ = self.world.observe()
         return obs, self._infos(None)
 
@@ -98,27 +156,41 @@ class CrowdVectorEnv(VectorEnv):
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (self.num_envs, 2):
             raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
-        bad = ~np.all(np.isfinite(a), axis=1)
+        pending = self._pending.copy()
+        bad = ~np.all(np.isfinite(a), axis=1) & ~pending
         if bad.any():
             raise ValueError(f"actions for env(s) {np.flatnonzero(bad).tolist()} hold NaN or inf")
+        if pending.any():
+            a = np.where(pending[:, None], 0.0, a)  # finished envs are frozen in the world: this moves nothing
         events = self.world.step(a)
+        self._path_total += np.where(events.active, events.path_length, 0.0)
+        self._min_total = np.where(events.active, np.minimum(self._min_total, events.min_distance), self._min_total)
         reward = navigation_reward(events, self.config.reward).astype(np.float64)
         terminated = events.terminated.copy()
         truncated = events.timeout.copy()
+        if self.autoreset_mode is AutoresetMode.NEXT_STEP:
+            if pending.any():
+                self._start(np.flatnonzero(pending))
+            obs, _ = self.world.observe()
+            infos = self._infos(events, fresh=pending)
+            self._pending = terminated | truncated
+            return obs, reward, terminated, truncated, infos
         obs, _ = self.world.observe()
         infos = self._infos(events)
-        done = np.flatnonzero(terminated | truncated)
-        if done.size:
+        done = terminated | truncated
+        if done.any():
             infos["final_obs"] = obs.copy()
             infos["final_info"] = {k: v.copy() for k, v in infos.items() if k != "final_obs"}
-            infos["_final_obs"] = terminated | truncated
-            infos["_final_info"] = terminated | truncated
-            self.world.reset(self._draw(done), done)
+            infos["_final_obs"] = done.copy()
+            infos["_final_info"] = done.copy()
+            self._start(np.flatnonzero(done))
             obs, _ = self.world.observe()
             infos["episode_index"] = self.episode_index.copy()
         return obs, reward, terminated, truncated, infos
 
-    def _infos(self, events) -> dict[str, np.ndarray]:
+    def _infos(self, events, fresh: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Per-env infos of the last step (`events`; None after a reset). Envs marked `fresh` (B,) were just
+        reset: theirs are their new episode's first infos."""
         w = self.world
         B = self.num_envs
         info = {
@@ -132,6 +204,15 @@ class CrowdVectorEnv(VectorEnv):
             info.update(collision=np.zeros(B, bool), goal=np.zeros(B, bool), timeout=np.zeros(B, bool),
                         path_length=np.zeros(B))
         else:
+            min_d = events.min_distance if fresh is None else np.where(fresh, info["min_distance"],
+                                                                       events.min_distance)
             info.update(collision=events.collision.copy(), goal=events.goal.copy(), timeout=events.timeout.copy(),
-                        path_length=events.path_length.copy(), min_distance=events.min_distance.copy())
+                        path_length=events.path_length.copy(), min_distance=min_d.copy())
+        info.update(episode_path_length=self._path_total.copy(), episode_min_distance=self._min_total.copy())
         return info
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["world"] = portable_world(self.world)
+        return state
+
