@@ -44,7 +44,7 @@ class EthUcyEpisodes(Sequence[Episode]):
 
     def step_ranges(self) -> list[tuple[str, int, int]]:
         """(recording, first step, last step) of each episode's window, on the recording's dt grid: which
-        episodes share pedestrians (`crowdzoo.train.common.split_heldout`, ``mode="time"``)."""
+        episodes share pedestrians (the val split is cut by time for this reason, `time_split`)."""
         out = []
         for e in self._entries:
             steps = int(round(e["time_limit"] / self._recordings[e["recording"]].dt))
