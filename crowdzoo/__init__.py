@@ -8,6 +8,8 @@ Entry points:
     crowdzoo.env(**options)            the AEC form (parallel_to_aec + OrderEnforcingWrapper)
     crowdzoo.raw_env(**options)        the AEC form without the order-enforcing wrapper
     crowdzoo.vector_env(num_envs, **options)   a batched robot-only gymnasium.vector.VectorEnv
+    gymnasium.make("crowdzoo/Crowd-v0", setting=..., **options)   the robot as a single-agent gymnasium.Env
+                                       (registered on `import crowdzoo`; see crowdzoo.envs.gym_env)
     crowdzoo.make_policy(name, **options)      a robot policy, e.g. make_policy("mpc", follow="plan", cost="margin")
 """
 
@@ -53,3 +55,14 @@ def make_policy(name: str, **options):
     from crowdzoo.policies.base import make_policy as _make
 
     return _make(name, **options)
+
+
+def _register_gymnasium_ids() -> None:
+    """Register crowdzoo's Gymnasium ids (`crowdzoo.envs.gym_env.ENV_ID`) unless they are already."""
+    from gymnasium.envs.registration import register, registry
+
+    if "crowdzoo/Crowd-v0" not in registry:
+        register(id="crowdzoo/Crowd-v0", entry_point="crowdzoo.envs.gym_env:CrowdGymEnv")
+
+
+_register_gymnasium_ids()

@@ -437,19 +437,25 @@ def test_observations_stay_in_their_bounds(eth_ucy_dir):
         obs, *_ = env.step(rng.uniform([0, -3.14], [1, 3.14], (8, 2)))
 
 
-@pytest.mark.parametrize("make", ["parallel", "vector"])
+@pytest.mark.parametrize("make", ["parallel", "vector", "gym"])
 def test_envs_pickle_and_go_on_identically(make):
     import copy
     import pickle
+
+    import gymnasium as gym
 
     if make == "parallel":
         env = crowdzoo.parallel_env(split="test")
         env.reset(seed=4)
         step = lambda e, a: e.step({"robot_0": a})  # noqa: E731
-    else:
+    elif make == "vector":
         env = crowdzoo.vector_env(2, split="test")
         env.reset(seed=4)
         step = lambda e, a: e.step(np.tile(a, (2, 1)))  # noqa: E731
+    else:
+        env = gym.make("crowdzoo/Crowd-v0", split="test").unwrapped
+        env.reset(seed=4)
+        step = lambda e, a: e.step(a)  # noqa: E731
     for _ in range(10):
         step(env, [0.8, 0.2])
     twins = [pickle.loads(pickle.dumps(env)), copy.deepcopy(env)]
