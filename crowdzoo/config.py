@@ -232,6 +232,28 @@ class GroupingConfig(_Config):
 
 
 @dataclass(frozen=True)
+class SocialConfig(_Config):
+    """Thresholds of the social-navigation metrics (`crowdzoo.eval.social`; Francis et al., "Principles and
+    Guidelines for Evaluating Social Robot Navigation Algorithms", ACM THRI 2025, Table 1)."""
+
+    intimate_distance: float = 0.45
+    """Hall's intimate zone (m), between body edges: E. T. Hall, "The Hidden Dimension" (1966): up to 18 in."""
+    personal_distance: float = 1.2
+    """Hall's personal zone (m), between body edges: Hall (1966): up to 4 ft."""
+    progress_window: float = 5.0
+    """Failure to progress (s): the robot gets no `progress_distance` closer to its goal for this long. Longer
+    than letting one pedestrian pass (1-3 s), short against the time limits (3x the straight-line time)."""
+    progress_distance: float = 0.1
+    """Failure to progress (m): the least approach to the goal that counts as progress within the window."""
+    yield_speed: float = 0.1
+    """A pedestrian *yields* to the robot when its velocity differs by more than this (m/s) from its velocity in
+    the robot-free counterfactual at some step: about a tenth of a walking speed (the mean preferred speeds of the
+    synthetic and ETH-UCY test pedestrians are 0.90 and 0.95 m/s), the speed under which
+    `GroupingConfig.static_speed` counts a pedestrian as standing. Without the robot the difference is exactly 0,
+    so the threshold only sets how small a change counts."""
+
+
+@dataclass(frozen=True)
 class RewardConfig(_Config):
     """HiCrowd's reward r = r_goal + λ_d r_dist + λ_f r_follow (Sec. III-C)."""
 
@@ -280,6 +302,7 @@ class Config(_Config):
     orca: OrcaConfig = field(default_factory=OrcaConfig)
     mpc: MPCConfig = field(default_factory=MPCConfig)
     grouping: GroupingConfig = field(default_factory=GroupingConfig)
+    social: SocialConfig = field(default_factory=SocialConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
     sac: SACConfig = field(default_factory=SACConfig)
 

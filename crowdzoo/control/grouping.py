@@ -53,6 +53,7 @@ __all__ = [
     "group_hulls",
     "group_humans",
     "group_humans_batch",
+    "group_labels_batch",
     "neighbour_matrix",
 ]
 
@@ -208,6 +209,58 @@ def group_humans_batch(
     for b in range(pos.shape[0]):
         out[b] = group_humans(pos[b], vel[b], None if mask is None else mask[b], cfg, backend=backend)
     return out
+
+
+def group_labels_batch(
+    pos: np.ndarray,
+    vel: np.ndarray,
+    mask: np.ndarray,
+    cfg: GroupingConfig = DEFAULT.grouping,
+) -> np.ndarray:
+    """`group_humans_batch` with ``backend="components"``, every environment in one scipy call (the evaluator's
+    per-step path): the connected components of the block-diagonal neighbour graph of the whole batch.
+
+    Args:
+        pos: (B, K, 2) m. vel: (B, K, 2) m/s, one frame. mask: (B, K) bool; False rows join no group.
+        cfg: grouping thresholds.
+
+    Returns:
+        (B, K) int64 labels, per environment 0 … G_b−1 in the order of each group's lowest-index member, −1 for
+        masked rows: the labels `group_humans_batch` gives (tested).
+    """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    _check_cfg(cfg)
+    hp = np.asarray(pos, dtype=np.float64)
+    hv = np.asarray(vel, dtype=np.float64)
+    m = np.asarray(mask, dtype=bool)
+    if hp.ndim != 3 or hp.shape[-1] != 2 or hv.shape != hp.shape or m.shape != hp.shape[:2]:
+        raise ValueError(f"pos (B, K, 2), vel and mask (B, K) must match, got {hp.shape}, {hv.shape}, {m.shape}")
+    B, K = m.shape
+    labels = np.full((B, K), -1, dtype=np.int64)
+    if K == 0 or not m.any():
+        return labels
+    nb, _ = _neighbours(hp, hv, cfg)
+    nb &= m[:, :, None] & m[:, None, :]
+    n = B * K
+    rows = nb.reshape(n, K)  # node b·K + i's neighbours j, all in env b: the CSR rows of the block diagonal
+    r, j = np.nonzero(rows)
+    indptr = np.zeros(n + 1, np.int64)
+    np.cumsum(rows.sum(axis=1), out=indptr[1:])
+    graph = csr_matrix((np.ones(r.size), (r // K) * K + j, indptr), shape=(n, n))
+    _, comp = connected_components(graph, directed=False)
+    node = np.flatnonzero(m.ravel())
+    comp = comp[node]
+    lowest = np.full(int(comp.max()) + 1, n, dtype=np.int64)
+    np.minimum.at(lowest, comp, node)
+    used = np.flatnonzero(lowest < n)
+    order = used[np.argsort(lowest[used], kind="stable")]  # groups by lowest member: env-major, then index
+    env = lowest[order] // K
+    label_of = np.full(lowest.size, -1, dtype=np.int64)
+    label_of[order] = np.arange(order.size) - np.searchsorted(env, env, side="left")
+    labels.ravel()[node] = label_of[comp]
+    return labels
 
 
 def follow_reward(

@@ -14,6 +14,11 @@ Order of one step (all envs together, done envs frozen):
     2. robot and humans move;
     3. events: collision (centre distance < d_c to an active pedestrian), goal (within the goal radius),
        timeout (t ≥ max_steps, a truncation). A collision at the same step as the goal counts as a collision.
+
+A world made with ``robot_present=False`` holds the same crowd without the robot: the behaviour does not see it
+(ORCA leaves it out of every neighbour set), the robot stays parked at its start and no robot event fires, so each
+env runs to its time limit. `crowdzoo.eval.social` steps such a world beside the real one as the *counterfactual*
+crowd that measures the robot's impact on the pedestrians.
 """
 
 from __future__ import annotations
@@ -89,12 +94,20 @@ class World:
         human_radius (B, N) m (ORCA radii) · human_pref_speed (B, N) m/s
         track_pos (B, T, N, 2), track_vel (B, T, N, 2), track_active (B, T, N): the episodes' recorded tracks
         t (B,) steps taken · max_steps (B,) · done (B,) bool
+        robot_present: bool, False for a robot-free crowd (module docstring)
     """
 
-    def __init__(self, num_envs: int, humans: HumanBehaviour, config: Config = DEFAULT):
+    def __init__(self, num_envs: int, humans: HumanBehaviour, config: Config = DEFAULT, *,
+                 robot_present: bool = True):
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if not isinstance(robot_present, (bool, np.bool_)):
+            raise TypeError(f"robot_present must be a bool, got {type(robot_present).__name__}")
         self.config = config
+        self.robot_present = bool(robot_present)
+        """False: a crowd without the robot. The human behaviour must leave the robot out (ORCA does); the robot
+        stays at its start whatever the action, there is no collision or goal event (every env ends at its time
+        limit) and `StepEvents.min_distance` / `min_human_distance` are inf."""
         self.humans = humans
         self.num_envs = int(num_envs)
         self.episodes: list[Episode | None] = [None] * self.num_envs
@@ -209,6 +222,8 @@ class World:
             raise ValueError("robot_action holds NaN or inf")
         live = ~self.done
         control = limit_acceleration(clip_control(robot_action, cfg.robot), self.robot_control, cfg.robot, cfg.world.dt)
+        if not self.robot_present:
+            control = np.zeros_like(control)  # no robot: it stays parked where the episode put it
         new_pos, new_vel, new_active = self.humans.step(self, human_pref, human_override)
         new_pose, contact = self._move_robot(control, new_pos, new_active)
         B = self.num_envs
@@ -223,7 +238,7 @@ class World:
             self.t, self.max_steps, self.done, control, new_pose, contact, contact is not _NO_CONTACT,
             np.ascontiguousarray(new_pos, dtype=np.float64), np.ascontiguousarray(new_vel, dtype=np.float64),
             np.ascontiguousarray(new_active, dtype=np.bool_),
-            cfg.world.dt, cfg.world.collision_distance, cfg.world.goal_radius,
+            cfg.world.dt, cfg.world.collision_distance, cfg.world.goal_radius, self.robot_present,
             collision, goal, timeout, min_d, progress, step_len,
         )
         return StepEvents(
@@ -246,6 +261,9 @@ class World:
     def min_human_distance(self) -> np.ndarray:
         """Smallest centre distance from the robot to an active pedestrian (m), inf if none. Shape: (B,)."""
         out = np.empty(self.num_envs)
+        if not self.robot_present:
+            out[:] = np.inf
+            return out
         _min_distance_batch(self.robot_pose, self.human_pos, self.human_active, out)
         return out
 
@@ -286,13 +304,14 @@ def _min_distance_batch(pose, hpos, active, out):
 
 @njit(cache=True)
 def _advance(pose, control_state, goal, hpos, hvel, hactive, t, max_steps, done, control, new_pose, contact,
-             use_contact, new_pos, new_vel, new_active, dt, dc, goal_r,
+             use_contact, new_pos, new_vel, new_active, dt, dc, goal_r, robot_present,
              collision, goal_hit, timeout, min_d, progress, step_len):
-    """Move every live env by one step in place and record its events (see `World.step`)."""
+    """Move every live env by one step in place and record its events (see `World.step`); without the robot
+    (`robot_present` False) only the time limit ends an env and min_d is inf."""
     B, N = hactive.shape
     for b in range(B):
         if done[b]:
-            min_d[b] = _min_distance(pose[b], hpos[b], hactive[b])
+            min_d[b] = _min_distance(pose[b], hpos[b], hactive[b]) if robot_present else np.inf
             continue
         nxt = new_pose[b]
         gx0 = goal[b, 0] - pose[b, 0]
@@ -316,6 +335,11 @@ def _advance(pose, control_state, goal, hpos, hvel, hactive, t, max_steps, done,
             hvel[b, n, 1] = new_vel[b, n, 1]
             hactive[b, n] = new_active[b, n]
         t[b] += 1
+        if not robot_present:
+            min_d[b] = np.inf
+            timeout[b] = t[b] >= max_steps[b]
+            done[b] = timeout[b]
+            continue
         m = _min_distance(pose[b], hpos[b], hactive[b])
         min_d[b] = m
         if (contact[b] if use_contact else m < dc):

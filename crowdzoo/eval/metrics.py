@@ -20,6 +20,12 @@ robot–pedestrian distance and the robot's speed at every control step. The agg
 - **FF** freezing frequency: fraction of all control steps, pooled over episodes, at which the robot's speed is
   below `WorldConfig.stop_speed` (0.05 m/s), i.e. at which it stands still. Pooling weights an episode by its
   length, so a robot that stalls until the time limit counts more than one that stalls briefly and arrives.
+
+The social-navigation metrics (SPL, time stalled, accelerations and jerk, Hall's zones, time-to-collision,
+group intrusions and, online, the pedestrians' extra path and time against a robot-free run of the same crowd)
+are defined, with units and sources, in `crowdzoo.eval.social`. A record computed with them
+(``evaluate(..., social=True)``, as ``crowdzoo eval`` runs) carries them in its ``social`` dict, and `aggregate`
+then returns their aggregates after the seven.
 """
 
 from __future__ import annotations
@@ -48,11 +54,16 @@ class EpisodeRecord:
     steps: int
     stopped_steps: int
     """Control steps with speed < stop_speed."""
+    social: dict | None = None
+    """The episode's social-navigation metrics (`crowdzoo.eval.social`: {"SPL": ..., "min_ttc": ...,
+    "ped_impact": {...} or None, ...}), None where they were not computed (then absent from `to_json`)."""
 
     def to_json(self) -> dict:
         d = asdict(self)
         if not math.isfinite(d["min_distance"]):
             d["min_distance"] = None
+        if d["social"] is None:
+            del d["social"]
         return d
 
 
@@ -62,7 +73,8 @@ def _mean(values) -> float:
 
 
 def aggregate(records: list[EpisodeRecord]) -> dict[str, float]:
-    """The seven HiCrowd metrics over `records` (definitions in the module docstring)."""
+    """The seven HiCrowd metrics over `records` (definitions in the module docstring), then, when every record
+    has its social metrics, their aggregates (`crowdzoo.eval.social.aggregate_social`)."""
     n = len(records)
     if n == 0:
         raise ValueError("no episodes to aggregate")
@@ -76,7 +88,15 @@ def aggregate(records: list[EpisodeRecord]) -> dict[str, float]:
         "PL": _mean(r.path_length for r in records if r.outcome == "success"),
         "MP": _mean(r.min_distance for r in records),
         "FF": (sum(r.stopped_steps for r in records) / steps) if steps else float("nan"),
-    }
+    } | _social_aggregate(records)
+
+
+def _social_aggregate(records) -> dict[str, float]:
+    if any(getattr(r, "social", None) is None for r in records):
+        return {}
+    from crowdzoo.eval.social import aggregate_social
+
+    return aggregate_social(records)
 
 
 def format_value(key: str, v) -> str:

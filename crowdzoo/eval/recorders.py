@@ -7,6 +7,10 @@ world running episode ``k`` (its index in the episode list):
 * ``step(world, b, k, events)`` after each step of that episode (the state after the step);
 * ``end(world, b, k, record)`` once the episode ended, with its `EpisodeRecord`.
 
+A recorder may instead of ``step`` have ``step_batch(world, live, episodes, events)``, called once per world step
+with the (B,) bool mask of the slots that stepped and the (B,) episode index of every slot (−1: none), for
+recorders that compute over the whole batch at once (`crowdzoo.eval.social.SocialMetrics`).
+
 Recorders read the world and change nothing, so the records are the same with or without them. The ones here:
 
 * `RobotPaths`: robot poses per episode (``evaluate(..., keep_trajectories=True)`` uses it);
@@ -15,7 +19,9 @@ Recorders read the world and change nothing, so the records are the same with or
 * `Frames`: crowdzoo's 2-D frames of one episode (`crowdzoo.viz.frames`), drawn exactly as the PettingZoo env's
   ``render()`` draws them (``crowdzoo render``, ``crowdzoo eval --video`` on the kinematic backend);
 * `MujocoFrames`: MuJoCo's offscreen frames of one episode, from the robot-tracking or the top camera, with the
-  goal drawn (``crowdzoo eval --backend mujoco --video``); `video_recorder` picks one of the two by backend.
+  goal drawn (``crowdzoo eval --backend mujoco --video``); `video_recorder` picks one of the two by backend;
+* `crowdzoo.eval.social.SocialMetrics` (in its own module): the social-navigation metrics
+  (``evaluate(..., social=True)``, ``crowdzoo eval``).
 """
 
 from __future__ import annotations

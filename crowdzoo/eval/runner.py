@@ -15,6 +15,10 @@ reset and after every step::
     result = evaluate(policy, episodes, recorders=[runs, video])
     result.records[0].outcome == runs.runs[0].outcome   # the same episode, seen twice
     write_video(video.frames, "ep0.gif")
+
+With ``social=True`` (``crowdzoo eval``) the `crowdzoo.eval.social.SocialMetrics` recorder also runs: each record
+gains its ``social`` dict and the metrics the social aggregates (SPL, personal_space_time, min_ttc, ...; on
+online settings the pedestrian impact against a robot-free twin of the crowd stepped in lockstep).
 """
 
 from __future__ import annotations
@@ -49,6 +53,7 @@ def evaluate(
     keep_trajectories: bool = False,
     recorders: Sequence = (),
     desc: str | None = None,
+    social: bool = False,
 ) -> EvalResult:
     """Run `policy` on every episode of `episodes` and return per-episode records and the metrics.
 
@@ -63,8 +68,13 @@ def evaluate(
         keep_trajectories: also return each episode's robot poses (`EvalResult.trajectories`).
         recorders: objects with ``begin(world, b, k, episode)``, ``step(world, b, k, events)`` and
             ``end(world, b, k, record)`` (`crowdzoo.eval.recorders.Recorder`), called for env slot b running
-            episode k after its reset, after each of its steps and once it ended. They only read the world.
+            episode k after its reset, after each of its steps and once it ended (a recorder with
+            ``step_batch(world, live, episodes, events)`` gets that once per world step instead of ``step``).
+            They only read the world.
         desc: the progress bar's label (default "eval <policy name>").
+        social: also compute the social-navigation metrics (`crowdzoo.eval.social`): ``record.social`` per
+            episode and their aggregates in the metrics. Off by default (the trainers' curves); the records'
+            other fields and HiCrowd's seven metrics are the same either way.
     """
     from crowdzoo.envs.options import EnvOptions
     from crowdzoo.eval.recorders import RobotPaths
@@ -78,6 +88,11 @@ def evaluate(
     opts.check()
     paths = RobotPaths() if keep_trajectories else None
     recorders = [*recorders, *([paths] if paths is not None else [])]
+    if social:
+        from crowdzoo.eval.social import SocialMetrics
+
+        social_rec = SocialMetrics()
+        recorders.append(social_rec)
     world = opts.make_world(B)
     try:
         records = _run(world, policy, episodes, B, config, recorders,
@@ -87,6 +102,9 @@ def evaluate(
         if close is not None:
             close()
     trajectories = paths.trajectories() if paths is not None else {}
+    if social:
+        for k, rec in enumerate(records):
+            rec.social = social_rec.values[k]
     return EvalResult(records, aggregate(records), trajectories)
 
 
@@ -150,9 +168,12 @@ def _run(world, policy, episodes: Sequence[Episode], B: int, config: Config, rec
             acc_min = np.where(live, np.minimum(acc_min, ev.min_distance), acc_min)
             acc_steps += live
             acc_stop += live & (world.robot_control[:, 0] < stop)
-            if recorders:
-                for b in np.flatnonzero(live).tolist():
-                    for rec in recorders:
+            for rec in recorders:
+                step_batch = getattr(rec, "step_batch", None)
+                if step_batch is not None:
+                    step_batch(world, live, slot_ep.copy(), ev)
+                else:
+                    for b in np.flatnonzero(live).tolist():
                         rec.step(world, b, int(slot_ep[b]), ev)
             if steps_bar and live.any():
                 bar.update(1)

@@ -6,6 +6,9 @@
   episodes with replacement and recomputes the metric exactly as `crowdzoo.eval.metrics.aggregate` does (means
   over successes, pooled step fractions), so the interval respects each metric's own definition (Efron and
   Tibshirani, "An Introduction to the Bootstrap", 1993, ch. 13).
+* The social-navigation metrics (`crowdzoo.eval.social`), where the records carry them, are means of per-episode
+  values over the episodes that define them: bootstrap intervals too, except the rate failure_to_progress
+  (Wilson, over the episodes).
 * Two runs on the same episodes are compared pairwise: success with the exact McNemar test (a two-sided binomial
   test on the discordant episodes; McNemar, Psychometrika 1947), the other metrics with a paired bootstrap of the
   difference, episodes resampled together in both runs.
@@ -63,6 +66,10 @@ class _Columns:
         self.seen = np.isfinite(self.min_distance)
         self.steps = np.array([r["steps"] for r in rec], np.float64)
         self.stopped = np.array([r["stopped_steps"] for r in rec], np.float64)
+        from crowdzoo.eval.social import social_values
+
+        self.social = social_values(rec) or {}
+        """Social metric -> its per-episode values (n,), NaN where undefined; {} without them."""
 
     def metrics(self, idx: np.ndarray) -> dict[str, np.ndarray]:
         """Every metric for each row of the index matrix `idx` (R, n) of episode indices: (R,) arrays."""
@@ -85,7 +92,7 @@ class _Columns:
             "PL": masked_mean(self.path, self.success),
             "MP": masked_mean(self.min_distance, self.seen),
             "FF": ff,
-        }
+        } | {k: masked_mean(np.nan_to_num(v), np.isfinite(v)) for k, v in self.social.items()}
 
 
 def _as_dict(r: EpisodeRecord) -> dict:
@@ -107,7 +114,8 @@ def _percentile_interval(values: np.ndarray) -> list[float] | None:
 def confidence_intervals(records: Sequence, *, samples: int = BOOTSTRAP_SAMPLES,
                          seed: int = BOOTSTRAP_SEED) -> dict[str, list[float] | None]:
     """95 % intervals of every metric of `records` (`EpisodeRecord`s or their JSON dicts): {"SR": [lo, hi], ...};
-    None where the metric is undefined (e.g. NT with no success)."""
+    None where the metric is undefined (e.g. NT with no success). With social metrics in the records (every
+    record's ``social``), their intervals follow HiCrowd's seven, under the same keys as `aggregate` gives."""
     cols = _Columns(records)
     out: dict[str, list[float] | None] = {}
     counts = {"SR": int(cols.success.sum()), "CR": int(cols.collision.sum())}
@@ -117,6 +125,15 @@ def confidence_intervals(records: Sequence, *, samples: int = BOOTSTRAP_SAMPLES,
     boot = cols.metrics(_resamples(cols.n, samples, seed))
     for k in METRICS:
         if k not in RATES:
+            out[k] = _percentile_interval(boot[k])
+    from crowdzoo.eval.social import SOCIAL_METRICS
+
+    kinds = {m.name: m.kind for m in SOCIAL_METRICS}
+    for k, v in cols.social.items():
+        defined = v[np.isfinite(v)]
+        if kinds[k] == "rate":
+            out[k] = list(wilson(int(defined.sum()), defined.size)) if defined.size else None
+        else:
             out[k] = _percentile_interval(boot[k])
     return out
 

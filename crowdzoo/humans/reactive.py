@@ -13,7 +13,8 @@ simulators drive ORCA humans.
 **The robot.** Pedestrians see the robot as one more ORCA agent with its current velocity and radius. The robot
 does not run ORCA itself, so its own ORCA velocity is discarded; pedestrians keep ORCA's reciprocal share and
 take half the responsibility for avoiding it, as CrowdNav's ORCA humans do. A robot that does not give way can
-therefore still be hit: avoiding pedestrians is the robot's job.
+therefore still be hit: avoiding pedestrians is the robot's job. In a world made with ``robot_present=False``
+(`crowdzoo.core.world.World`) the robot is no ORCA agent at all: the same crowd as if no robot were there.
 
 Maximum speed: `OrcaConfig.max_speed` for synthetic crowds, `OrcaConfig.eth_ucy_max_speed` (HiCrowd: 1.75 m/s)
 for ETH-UCY.
@@ -78,7 +79,7 @@ class OrcaHumans:
             world.robot_pose, world.robot_control, self.max_speed, world.human_radius,
             pref_override if has_override else np.zeros((B, N, 2)),
             override if has_override else np.zeros((B, N), bool),
-            dt, cfg.robot.radius, cfg.robot.v_max,
+            dt, cfg.robot.radius, cfg.robot.v_max, world.robot_present,
             all_pos, all_vel, all_pref, radius, vmax, mask,
         )
         new_vel = orca_step(
@@ -99,9 +100,9 @@ class OrcaHumans:
 
 @njit(cache=True)
 def _prepare(pos, vel, goal, pref_speed, active, robot_pose, robot_control, max_speed, human_radius, pref_override,
-             override, dt, robot_radius, robot_vmax, all_pos, all_vel, all_pref, radius, vmax, mask):
+             override, dt, robot_radius, robot_vmax, robot_present, all_pos, all_vel, all_pref, radius, vmax, mask):
     """ORCA inputs: the pedestrians (preferred velocity towards the destination, or the action given) and the
-    robot as agent N with its current velocity."""
+    robot as agent N with its current velocity (masked out, nobody's neighbour, when not `robot_present`)."""
     B, N = active.shape
     for b in range(B):
         for n in range(N):
@@ -134,7 +135,7 @@ def _prepare(pos, vel, goal, pref_speed, active, robot_pose, robot_control, max_
         all_pref[b, N, 1] = all_vel[b, N, 1]
         radius[b, N] = robot_radius
         vmax[b, N] = robot_vmax
-        mask[b, N] = True
+        mask[b, N] = robot_present
 
 
 @njit(cache=True)
