@@ -1,4 +1,4 @@
-"""The `crowdzoo` command line: eval, render, figure, train, data (and rollout, an alias of eval)."""
+"""The `crowdzoo` command line: eval, render, figure, train, data, compare, plot (and rollout, an alias of eval)."""
 
 from __future__ import annotations
 
@@ -89,11 +89,16 @@ def cmd_eval(args) -> int:
     subset = episodes[:n] if isinstance(episodes[:n], list) else [episodes[i] for i in range(n)]
     policy = make_policy(args.policy, **_policy_kwargs(args))
     result = evaluate(policy, subset, human_policy=SETTINGS[args.setting], backend=args.backend,
-                      config=_config(args), num_envs=args.num_envs, progress=not args.quiet)
+                      config=_config(args), num_envs=args.num_envs, progress=not args.quiet, social=True)
     robot = "" if getattr(args, "robot", "paper") == "paper" else f", {args.robot} robot"
     title = f"{args.policy} on {args.dataset} ({args.setting}, {n} {args.split} episodes, {args.backend}{robot})"
     ci = confidence_intervals(result.records)
     print(format_table({args.policy: result.metrics}, title, intervals={args.policy: ci}))
+    from crowdzoo.eval.social import format_social_table
+
+    print()
+    print(format_social_table({args.policy: result.metrics}, "social-navigation metrics (crowdzoo.eval.social)",
+                              intervals={args.policy: ci}))
     if args.json:
         out = {
             "policy": args.policy,
@@ -283,18 +288,7 @@ def cmd_compare(args) -> int:
     """`crowdzoo compare A.json B.json`: two eval runs on the same episodes, tested pairwise."""
     from crowdzoo.eval.stats import format_comparison, paired_comparison
 
-    runs = []
-    for path in (args.a, args.b):
-        try:
-            data = json.loads(Path(path).read_text())
-        except FileNotFoundError:
-            raise FileNotFoundError(f"{path} does not exist (write one with crowdzoo eval --json {path})") from None
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{path} is not JSON (line {exc.lineno}: {exc.msg})") from None
-        if not isinstance(data, dict) or "records" not in data:
-            raise ValueError(f"{path} holds no per-episode records; it must be a crowdzoo eval --json file")
-        runs.append(data)
-    a, b = runs
+    a, b = (_read_eval_json(path) for path in (args.a, args.b))
     for key in ("dataset", "split", "setting", "backend"):
         default = "test" if key == "split" else None  # results written before the val split are test runs
         if a.get(key, default) != b.get(key, default):
@@ -313,6 +307,71 @@ def cmd_compare(args) -> int:
         Path(args.json).write_text(json.dumps({"a": str(args.a), "b": str(args.b), "comparison": comparison},
                                               indent=1, allow_nan=True))
         print(f"wrote {args.json}")
+    return 0
+
+
+PLOT_DEFAULT = ("SR", "SPL", "personal_space_time", "min_ttc", "jerk", "group_intrusions", "ped_extra_time")
+"""`crowdzoo plot`'s metrics without --metrics (ped_extra_time only where a run has it: online runs)."""
+
+
+def _read_eval_json(path: str, need: tuple[str, ...] = ("records",)) -> dict:
+    """A `crowdzoo eval --json` file, or a one-line error naming the file."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path} does not exist (write one with crowdzoo eval --json {path})") from None
+    except IsADirectoryError:
+        raise ValueError(f"{path} is a folder, not a crowdzoo eval --json file") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{path} is not JSON (not text)") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path} is not JSON (line {exc.lineno}: {exc.msg})") from None
+    if not isinstance(data, dict) or any(not isinstance(data.get(k), (dict, list)) for k in need):
+        what = "per-episode records" if need == ("records",) else " and ".join(need)
+        raise ValueError(f"{path} holds no {what}; it must be a crowdzoo eval --json file")
+    return data
+
+
+def cmd_plot(args) -> int:
+    """`crowdzoo plot A.json B.json ... --out fig.png`: the runs' metrics side by side with their intervals."""
+    from crowdzoo.eval.social import known_metrics, metric_label
+    from crowdzoo.viz.plots import FIGURE_FORMATS, metric_figure
+
+    if Path(args.out).suffix.lower() not in FIGURE_FORMATS:
+        raise ValueError(f"--out {args.out!r}: the figure must end in one of {list(FIGURE_FORMATS)}")
+    if args.columns < 1:
+        raise ValueError(f"--columns must be >= 1, got {args.columns}")
+    runs = [_read_eval_json(path, ("metrics", "ci95")) for path in args.runs]
+    present = set().union(*(r["metrics"] for r in runs))
+    if args.metrics is None:
+        metrics = [m for m in PLOT_DEFAULT if m in present or m != "ped_extra_time"]
+    else:
+        metrics = [m.strip() for m in args.metrics.split(",") if m.strip()]
+        unknown = [m for m in metrics if m not in known_metrics()]
+        if unknown or not metrics:
+            raise ValueError(f"--metrics: unknown {unknown or 'empty list'}; valid metrics are {known_metrics()}")
+    missing = [m for m in metrics if m not in present]
+    if missing:
+        raise ValueError(f"no run has {missing} (files written before the social metrics, or offline runs for "
+                         "ped_*: rerun crowdzoo eval --json)")
+    if args.names is not None:
+        names = [n.strip() for n in args.names.split(",")]
+        if len(names) != len(runs) or not all(names) or len(set(names)) != len(names):
+            raise ValueError(f"--names needs {len(runs)} distinct comma-separated labels, got {args.names!r}")
+    else:
+        names = [str(r.get("policy", f"run {i}")) for i, r in enumerate(runs)]
+        for key in ("setting", "dataset", "backend", "robot"):
+            if len(set(names)) == len(names):
+                break
+            if len({r.get(key) for r in runs}) > 1:
+                names = [f"{n} ({r.get(key)})" for n, r in zip(names, runs)]
+        if len(set(names)) != len(names):
+            names = [f"{n} [{i + 1}]" for i, n in enumerate(names)]
+    values = {name: {m: (r["metrics"].get(m), r["ci95"].get(m)) for m in metrics if m in r["metrics"]}
+              for name, r in zip(names, runs)}
+    out = metric_figure(values, metrics, args.out, labels={m: metric_label(m) for m in metrics}, title=args.title,
+                        columns=args.columns)
+    print(f"wrote {out}: {len(metrics)} metrics of {len(runs)} runs ({', '.join(names)})")
     return 0
 
 
@@ -454,6 +513,17 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--name-b", default=None, help="label of the second run")
     c.add_argument("--json", default=None, help="also write the comparison here")
     c.set_defaults(func=cmd_compare)
+
+    pl = sub.add_parser("plot", help="several eval --json runs side by side, one panel per metric, with the 95 %% "
+                                     "intervals")
+    pl.add_argument("runs", nargs="+", help="crowdzoo eval --json files, drawn in this order")
+    pl.add_argument("--out", required=True, help="the figure (.png, .pdf or .svg)")
+    pl.add_argument("--metrics", default=None, help="comma-separated metrics (default: " + ",".join(PLOT_DEFAULT)
+                    + "; ped_extra_time where a run is online)")
+    pl.add_argument("--names", default=None, help="comma-separated labels of the runs (default: their policies)")
+    pl.add_argument("--title", default=None, help="the figure's title")
+    pl.add_argument("--columns", type=int, default=4, help="panels per row")
+    pl.set_defaults(func=cmd_plot)
 
     d = sub.add_parser("data", help="dataset tools")
     dsub = d.add_subparsers(dest="data_command", required=True)

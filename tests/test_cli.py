@@ -22,7 +22,12 @@ def test_eval_json(tmp_path, capsys):
     assert "| straight |" in printed and "SR" in printed
     d = json.loads(out.read_text())
     assert {"policy", "dataset", "setting", "episodes", "metrics"} <= set(d)
-    assert set(d["metrics"]) == {"SR", "CR", "TR", "NT", "PL", "MP", "FF"}
+    paper = {"SR", "CR", "TR", "NT", "PL", "MP", "FF"}
+    assert paper < set(d["metrics"]) and set(d["ci95"]) == set(d["metrics"])
+    assert {"SPL", "personal_space_time", "min_ttc", "jerk", "group_intrusions"} <= set(d["metrics"])
+    assert not any(k.startswith("ped_") for k in d["metrics"])  # offline: no pedestrian impact
+    assert all(r["social"]["ped_impact"] is None for r in d["records"])
+    assert "social-navigation metrics" in printed
     assert d["episodes"] == 5 and len(d["records"]) == 5
     assert "manifest_version" not in d  # synthetic episodes come from seeds, not the ETH-UCY manifest
 
