@@ -209,7 +209,9 @@ def test_eval_json_records_intervals_and_the_checkpoint_it_loaded(tmp_path):
     assert set(data["ci95"]) == set(data["metrics"])
     for k, (lo, hi) in ((k, v) for k, v in data["ci95"].items() if v is not None):
         assert lo <= data["metrics"][k] <= hi, k
-    assert data["mpc_cost"]["preset"] == "paper"
+    from crowdzoo.policies.hicrowd import HiCrowdPolicy
+
+    assert data["mpc_cost"] == HiCrowdPolicy(checkpoint=path).cost.to_record()  # the cost the checkpoint records
 
 
 def test_compare_tests_two_runs_on_the_same_episodes(tmp_path, capsys):
