@@ -468,7 +468,7 @@ def test_envs_pickle_and_go_on_identically(make):
 
 def test_deleted_envs_are_freed():
     """Creating, resetting and deleting 100 envs (their spaces asked for every possible agent) frees them: no cache
-    keeps an env alive, and memory grows by less than 2 MB (it grew by ~47 MB when `observation_space` carried
+    keeps an env alive, and memory grows by less than 2 MB (tracemalloc: 0.01 MB; 49 MB when `observation_space` carried
     an lru_cache)."""
     import gc
     import tracemalloc
