@@ -22,7 +22,7 @@ from crowdzoo.humans.orca import orca_neighbors, orca_step, pref_velocity_toward
 
 SCENARIOS = ["circle_crossing", "opposing_flows", "head_on_pair", "dense_random", "head_on_pair_offset"]
 
-_REF = Path(os.environ.get("CROWDZOO_ORCA_REFERENCE") or Path(__file__).resolve().parents[1] / ".." / "shared"
+_REF = Path(os.environ.get("CROWDZOO_ORCA_REFERENCE") or Path(__file__).resolve().parents[2] / ".." / "shared"
             / "reference" / "orca")
 needs_reference = pytest.mark.skipif(
     not (_REF / "README.md").is_file(),

@@ -28,7 +28,7 @@ except ImportError:  # pragma: no cover - only without the extra
     HAVE_MUJOCO = False
 
 needs_mujoco = pytest.mark.skipif(not HAVE_MUJOCO, reason="mujoco is not installed")
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 WORLD = DEFAULT.world
 
 

@@ -14,7 +14,7 @@ from crowdzoo.scenarios import eth_ucy as E
 from crowdzoo.scenarios.data_dir import DatasetNotFoundError, find_eth_ucy_dir
 from crowdzoo.core.episode import straight_line_time_limit
 
-REPO = pathlib.Path(__file__).resolve().parent.parent
+REPO = pathlib.Path(__file__).resolve().parents[2]
 
 
 # ------------------------------------------------------------------------------------------------ fixtures
