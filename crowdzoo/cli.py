@@ -486,10 +486,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--num-envs", type=int, default=None)
     t.add_argument("--out", default=None, help="run folder (default runs/<method>/<dataset>_<setting>_<time>/; "
                    "never inside the shipped policies/): policy.pt, policy_last.pt, policy.md, curve, train.json, tb/")
-    t.add_argument("--eval-episodes", type=int, default=None, help="held-out episodes per learning-curve point")
-    t.add_argument("--heldout", default=None, choices=["spread", "time"],
-                   help="the held-out slice: evenly spaced train episodes (default), or (ETH-UCY) the end of each "
-                        "recording's train range, with the training episodes that overlap it in time left out")
+    t.add_argument("--eval-episodes", type=int, default=None,
+                   help="validation episodes per learning-curve point, evenly spaced in the val split (the kept "
+                        "point is chosen on them; training uses the whole train split)")
     t.add_argument("--prior", default=None, choices=["goal", "carrot", "plan", "none"],
                    help="hicrowd SAC: the actor learns a residual on aiming at the goal (default), on aiming 1 m "
                         "ahead towards it (carrot), on the space-time planner's point (plan), or from scratch (none)")
