@@ -405,7 +405,8 @@ TRAINERS = {
 def cmd_train(args) -> int:
     from crowdzoo._optional import import_train_module
 
-    only_hicrowd = [f for f, v in (("--algo", args.algo), ("--lambda-f", args.lambda_f), ("--prior", args.prior),
+    only_hicrowd = [f for f, v in (("--algo", args.algo), ("--lambda-f", args.lambda_f), ("--recipe", args.recipe),
+                                   ("--prior", args.prior),
                                    ("--prior-anchor", args.prior_anchor), ("--cost", args.cost),
                                    *((flag, getattr(args, dest)) for dest, flag in _COST_FLAGS.items()))
                     if v is not None]
@@ -489,6 +490,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--eval-episodes", type=int, default=None,
                    help="validation episodes per learning-curve point, evenly spaced in the val split (the kept "
                         "point is chosen on them; training uses the whole train split)")
+    t.add_argument("--recipe", default=None, choices=["recommended", "paper"],
+                   help="hicrowd: recommended (default; the plan prior anchored to it over the lookahead cost, the best "
+                        "on val) or paper (HiCrowd's equations: the goal prior over the paper's J_safe); the flags "
+                        "below override single parts of it")
     t.add_argument("--prior", default=None, choices=["goal", "carrot", "plan", "none"],
                    help="hicrowd SAC: the actor learns a residual on aiming at the goal (default), on aiming 1 m "
                         "ahead towards it (carrot), on the space-time planner's point (plan), or from scratch (none)")

@@ -36,6 +36,16 @@ from crowdzoo.train import scaffold
 
 ALGOS = ("sac", "ppo")
 
+RECIPES: dict[str, dict] = {
+    "recommended": {"prior": "plan", "prior_anchor": 1.0, "cost": "lookahead"},
+    "paper": {"prior": "goal", "prior_anchor": 0.0, "cost": "paper"},
+}
+"""Named HiCrowd recipes (``crowdzoo train hicrowd --recipe NAME``; single flags override their fields).
+``recommended``: the best recipe on the validation split, the residual on the space-time plan prior anchored to it
+(w = 1 per m²) over the lookahead MPC cost (`docs/results.md`, "Selection"). ``paper``: HiCrowd's own equations,
+a residual on the goal prior over the paper's J_safe. PPO learns the follow point from scratch (prior "none", no
+anchor) under either; the recipe's cost applies to both algorithms."""
+
 
 @dataclass
 class HiCrowdTrainOptions:
@@ -68,6 +78,8 @@ class HiCrowdTrainOptions:
     backend: str = "kinematic"
     quiet: bool = False
     config: Config = DEFAULT
+    recipe: str = "recommended"
+    """The named recipe (`RECIPES`) that gives `prior`, `prior_anchor` and `cost` where they are None."""
 
     hidden: tuple[int, ...] = (128, 128)
     """Hidden layers of the actor and the critic(s) (the paper gives none; 128×128 for CPU speed)."""
@@ -91,17 +103,18 @@ class HiCrowdTrainOptions:
     actor_warmup: int = 0
     """SAC: transitions after the random ones in which the actor's learning rate is 0 while the critics and α
     learn (at most transitions // 5)."""
-    prior: str = "goal"
-    """SAC actor prior (`crowdzoo.policies.hicrowd.prior_offset`): the actor learns a residual on aiming at the goal
+    prior: str | None = None
+    """SAC actor prior (default: the recipe's) (`crowdzoo.policies.hicrowd.prior_offset`): the actor learns a residual on aiming at the goal
     ("goal", capped at 4 m), at least 1 m ahead towards it ("carrot"), at the space-time planner's point ("plan",
     `PlannerConfig` defaults; the observations carry that point), or the follow point from scratch ("none"). PPO
     always uses "none"."""
-    prior_anchor: float = 0.0
-    """SAC with a prior: weight w (per m²) of an L2 anchor w · mean ‖f(s) − p(s)‖² between the deterministic follow
+    prior_anchor: float | None = None
+    """SAC with a prior (default: the recipe's): weight w (per m²) of an L2 anchor w · mean ‖f(s) − p(s)‖² between the deterministic follow
     point and the prior's, added to SAC's actor loss on each actor minibatch (the critics and α are untouched);
     0 is plain SAC. It keeps a good prior from being unlearned against critics fitted on random follow points."""
-    cost: MPCCost = MPC_COSTS["paper"]
-    """The MPC's safety cost in training (`crowdzoo.config.MPCCost`), recorded in the checkpoint for deployment."""
+    cost: MPCCost | None = None
+    """The MPC's safety cost in training (`crowdzoo.config.MPCCost`; default: the recipe's), recorded in the
+    checkpoint for deployment."""
     torch_threads: int = 1
 
     def unit(self) -> tuple[int, str]:
@@ -117,6 +130,16 @@ class HiCrowdTrainOptions:
         if self.setting not in SETTINGS:
             raise ValueError(f"unknown setting {self.setting!r}; valid settings are {sorted(SETTINGS)}")
         o = HiCrowdTrainOptions(**{k: getattr(self, k) for k in self.__dataclass_fields__})
+        if o.recipe not in RECIPES:
+            raise ValueError(f"unknown recipe {o.recipe!r}; valid recipes are {sorted(RECIPES)}")
+        recipe = RECIPES[o.recipe]
+        if o.algo == "ppo":  # PPO learns the follow point from scratch: the recipe's prior and anchor do not apply
+            recipe = {**recipe, "prior": "none", "prior_anchor": 0.0}
+        o.prior = recipe["prior"] if o.prior is None else o.prior
+        if o.prior_anchor is None:  # the recipe's anchor, where there is a prior to anchor to
+            o.prior_anchor = 0.0 if o.prior == "none" else recipe["prior_anchor"]
+        o.prior_anchor = float(o.prior_anchor)
+        o.cost = mpc_cost(recipe["cost"] if o.cost is None else o.cost)
         cfg = o.config
         if o.lambda_follow is not None:
             cfg = cfg.replace(reward=cfg.reward.replace(lambda_follow=float(o.lambda_follow)))
@@ -160,15 +183,15 @@ class HiCrowdTrainOptions:
 # ---------------------------------------------------------------------------------------------------- the command
 
 
-def cost_flags(record) -> list[tuple[str, object]]:
+def cost_flags(record, default: str = "paper") -> list[tuple[str, object]]:
     """The ``crowdzoo train hicrowd`` flags of an MPC cost: a recorded ``{"preset": name or None, **fields}``
     (`MPCCost.to_record`), an older checkpoint's bare fields (``mpc_options``), an `MPCCost` or None. A named
-    preset is ``--cost NAME`` (nothing for the default, paper); an unnamed cost is ``--cost`` of the preset it
-    differs least from plus one flag per differing field."""
+    preset is ``--cost NAME`` (nothing for `default`, the preset the command would use anyway); an unnamed cost
+    is ``--cost`` of the preset it differs least from plus one flag per differing field."""
     cost = mpc_cost(record or None)
     name = cost.preset
     if name is not None:
-        return [] if name == "paper" else [("--cost", name)]
+        return [] if name == default else [("--cost", name)]
     mine = cost.to_dict()
 
     def differing(preset: str) -> list[str]:
@@ -176,32 +199,35 @@ def cost_flags(record) -> list[tuple[str, object]]:
         return [k for k in mine if mine[k] != ref[k]]
 
     nearest = min(MPC_COSTS, key=lambda k: len(differing(k)))  # the first preset wins ties
-    flags: list[tuple[str, object]] = [] if nearest == "paper" else [("--cost", nearest)]
+    flags: list[tuple[str, object]] = [] if nearest == default else [("--cost", nearest)]
     return flags + [(f"--{k.replace('_', '-')}", mine[k] if isinstance(mine[k], str) else float(mine[k]))
                     for k in differing(nearest)]
 
 
 CLI_FIELDS = ("algo", "dataset", "setting", "lambda_follow", "transitions", "seed", "num_envs", "out",
-              "eval_episodes", "data_dir", "backend", "quiet", "prior", "prior_anchor", "cost")
+              "eval_episodes", "data_dir", "backend", "quiet", "recipe", "prior", "prior_anchor", "cost")
 """`HiCrowdTrainOptions` fields the command line sets; the others are set in code only."""
 
 
 def command_line(raw: HiCrowdTrainOptions, o: HiCrowdTrainOptions) -> str:
     """The ``crowdzoo train hicrowd ...`` line of options `raw` (as given) and `o` (resolved)."""
     d = HiCrowdTrainOptions()
+    base = HiCrowdTrainOptions(algo=o.algo, recipe=o.recipe).resolved()  # what the recipe alone gives
     flags: list[tuple[str, object]] = [("--algo", o.algo), ("--dataset", o.dataset), ("--setting", o.setting),
                                        ("--transitions", o.transitions), ("--seed", o.seed)]
+    if o.recipe != d.recipe:
+        flags.append(("--recipe", o.recipe))
     if raw.num_envs is not None:
         flags.append(("--num-envs", o.num_envs))
     if o.eval_episodes != d.eval_episodes:
         flags.append(("--eval-episodes", o.eval_episodes))
     if o.lambda_follow != DEFAULT.reward.lambda_follow:
         flags.append(("--lambda-f", float(o.lambda_follow)))
-    if o.algo == "sac" and o.prior != d.prior:
+    if o.algo == "sac" and o.prior != base.prior:
         flags.append(("--prior", o.prior))
-    if o.prior_anchor != d.prior_anchor:
+    if o.prior_anchor != base.prior_anchor:
         flags.append(("--prior-anchor", float(o.prior_anchor)))
-    flags += cost_flags(o.cost)
+    flags += cost_flags(o.cost, default=base.cost.preset or "paper")
     if o.data_dir is not None:
         flags.append(("--data-dir", str(o.data_dir)))
     if o.backend != d.backend:
@@ -646,6 +672,8 @@ def options_from_args(args) -> HiCrowdTrainOptions:
     )
     if getattr(args, "eval_episodes", None) is not None:
         o.eval_episodes = int(args.eval_episodes)
+    if getattr(args, "recipe", None) is not None:
+        o.recipe = args.recipe
     if getattr(args, "prior", None) is not None:
         if o.algo != "sac":
             raise ValueError(f"--prior applies to SAC only; PPO learns the follow point from scratch (got --algo {o.algo})")

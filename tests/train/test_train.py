@@ -235,7 +235,7 @@ def test_sac_short_run_never_keeps_an_untrained_actor(tmp_path):
     # policy.pt differs from the untrained actor (SB3 seeds it: rebuilt with the same seed and spec)
     common.seed_everything(1)
     r = o.resolved()
-    env = make_hicrowd_env(B, setting="online", episodes=[empty_episode(limit=30.0)])
+    env = make_hicrowd_env(B, setting="online", episodes=[empty_episode(limit=30.0)], planner=_planner(r))
     spec = _actor_spec(r, env, "tanh", "relu")
     untrained = {f"net.{k}": v for k, v in sac_actor(make_sac(r, env), spec).state_dict().items()}
     sel, _ = common.load_checkpoint(tmp_path / "r" / "policy.pt", kind="hicrowd")
@@ -545,3 +545,24 @@ def test_a_checkpoint_with_pickled_objects_is_refused_without_torchs_advice(tmp_
         common.load_checkpoint(tmp_path / "evil.pt", kind="hicrowd")
     msg = str(err.value)
     assert "pickled objects" in msg and "weights_only" not in msg and "\n" not in msg
+
+
+def test_the_default_command_trains_the_recommended_recipe_and_paper_is_one_flag():
+    """`crowdzoo train hicrowd` with no recipe flag trains the recommended recipe (the plan prior anchored to it
+    over the lookahead cost); `--recipe paper` is HiCrowd's equations; single flags override a recipe's parts and
+    the recorded command names only what differs from its recipe."""
+    from crowdzoo.config import MPC_COSTS
+    from crowdzoo.train.hicrowd import RECIPES, command_line
+
+    rec = HiCrowdTrainOptions().resolved()
+    assert (rec.recipe, rec.prior, rec.prior_anchor, rec.cost) == ("recommended", "plan", 1.0, MPC_COSTS["lookahead"])
+    paper = HiCrowdTrainOptions(recipe="paper").resolved()
+    assert (paper.prior, paper.prior_anchor, paper.cost) == ("goal", 0.0, MPC_COSTS["paper"])
+    assert "--recipe paper" in command_line(HiCrowdTrainOptions(recipe="paper"), paper)
+    assert "--prior" not in command_line(HiCrowdTrainOptions(), rec) and "--cost" not in command_line(HiCrowdTrainOptions(), rec)
+    mixed_raw = HiCrowdTrainOptions(cost=MPC_COSTS["margin"])
+    assert "--cost margin" in command_line(mixed_raw, mixed_raw.resolved())
+    ppo = HiCrowdTrainOptions(algo="ppo").resolved()
+    assert (ppo.prior, ppo.prior_anchor, ppo.cost) == ("none", 0.0, MPC_COSTS[RECIPES["recommended"]["cost"]])
+    with pytest.raises(ValueError, match="valid recipes"):
+        HiCrowdTrainOptions(recipe="best").resolved()
