@@ -7,6 +7,14 @@ import importlib
 TRAIN_PACKAGES = ("torch", "stable_baselines3", "rsl_rl", "tensordict")
 
 
+def require(module: str, hint: str):
+    """Import `module` (e.g. "torch"); when it is not installed, a ModuleNotFoundError that says `hint`."""
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:  # pragma: no cover - the train extra is installed wherever tests run
+        raise ModuleNotFoundError(hint) from exc
+
+
 def import_train_module(module: str, what: str):
     """Import `module`; if a training dependency is missing, say which and how to install it."""
     try:

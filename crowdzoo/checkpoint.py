@@ -18,11 +18,9 @@ TRAIN_EXTRA_HINT = 'checkpoints need torch, in the train extra: pip install "cro
 
 
 def _torch():
-    try:
-        import torch
-    except ImportError as exc:  # pragma: no cover
-        raise ModuleNotFoundError(TRAIN_EXTRA_HINT) from exc
-    return torch
+    from crowdzoo._optional import require
+
+    return require("torch", TRAIN_EXTRA_HINT)
 
 
 

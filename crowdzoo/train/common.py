@@ -28,11 +28,9 @@ TRAIN_EXTRA_HINT = 'training needs the train extra: pip install "crowdzoo[train]
 
 
 def _torch():
-    try:
-        import torch
-    except ImportError as exc:  # pragma: no cover
-        raise ModuleNotFoundError(TRAIN_EXTRA_HINT) from exc
-    return torch
+    from crowdzoo._optional import require
+
+    return require("torch", TRAIN_EXTRA_HINT)
 
 
 # ---------------------------------------------------------------------------------------------------- seeding
