@@ -12,8 +12,6 @@ from pathlib import Path
 
 import pytest
 
-from conftest import find_eth_ucy
-
 REPO = Path(__file__).resolve().parents[1]
 README = REPO / "README.md"
 TEXT = README.read_text()
@@ -34,9 +32,9 @@ BLOCKS = python_blocks(TEXT)
 
 def _env() -> dict[str, str]:
     env = dict(os.environ)
-    data = find_eth_ucy()
-    if data is not None:
-        env.setdefault("CROWDZOO_DATA", str(data))
+    shared = REPO.parent / "shared" / "data" / "eth_ucy"  # where the tests look when CROWDZOO_DATA is unset
+    if "CROWDZOO_DATA" not in env and (shared / "raw" / "all_data").is_dir():
+        env["CROWDZOO_DATA"] = str(shared)
     env.setdefault("MUJOCO_GL", "egl")
     env.setdefault("OMP_NUM_THREADS", "1")  # torch on 2 shared cores (see conftest)
     return env
@@ -70,8 +68,8 @@ def test_install_and_test_commands_come_first():
 def test_install_and_test_commands_match_ci():
     ci = (REPO / ".ci" / "run").read_text()
     head = "\n".join(TEXT.splitlines()[:HEAD_LINES])
-    pins = lambda s: re.findall(r'"(torch==[^"]+)"', s)  # noqa: E731
-    assert pins(head) and pins(head) == pins(ci), f"README pins {pins(head)}, .ci/run pins {pins(ci)}"
+    readme_pins, ci_pins = (re.findall(r'"(torch==[^"]+)"', s) for s in (head, ci))
+    assert readme_pins and readme_pins == ci_pins, f"README pins {readme_pins}, .ci/run pins {ci_pins}"
     assert '-e ".[dev]"' in ci and "python -m pytest -q -n 2" in ci
 
 
