@@ -216,19 +216,13 @@ def train(args, config: Config = DEFAULT, cfg: CrowdAttnConfig = CrowdAttnConfig
     B = int(arg(args, "num_envs", DEFAULT_NUM_ENVS))
     train_cfg = runner_config(cfg)
     per = ppo.per_iteration(B, train_cfg)
-    transitions = (scaffold.whole_units(DEFAULT_TRANSITIONS, per) if getattr(args, "transitions", None) is None
-                   else int(args.transitions))
-    seed = int(arg(args, "seed", 0))
-    run = scaffold.TrainRun(
-        "crowdattn", dataset=args.dataset, setting=args.setting, transitions=transitions, unit=per,
-        unit_text=f"{B} envs × {STEPS_PER_ENV} steps per PPO update", seed=seed,
-        eval_episodes=int(arg(args, "eval_episodes", DEFAULT_EVAL_EPISODES)), eval_points=CURVE_POINTS,
-        out=getattr(args, "out", None), data_dir=getattr(args, "data_dir", None), episodes=episodes,
-        val_episodes=val_episodes,
-        config=config, quiet=bool(getattr(args, "quiet", False)), command=scaffold.command_from_args("crowdattn", args, transitions),
-        label="CrowdAttn", options={"num_envs": B, "steps_per_env": STEPS_PER_ENV, "ppo": dict(PPO),
+    run = scaffold.TrainRun.from_args(
+        "crowdattn", args, default_transitions=DEFAULT_TRANSITIONS, unit=per,
+        unit_text=f"{B} envs × {STEPS_PER_ENV} steps per PPO update", default_eval_episodes=DEFAULT_EVAL_EPISODES,
+        eval_points=CURVE_POINTS, episodes=episodes, val_episodes=val_episodes, config=config, label="CrowdAttn", options={"num_envs": B, "steps_per_env": STEPS_PER_ENV, "ppo": dict(PPO),
                                     "attn": cfg.to_dict()},
     )
+    seed, transitions = run.seed, run.transitions
     with run:
         venv = crowdzoo.vector_env(B, episodes=run.train, human_policy=SETTINGS[run.setting], config=config)
         venv.reset(seed=seed)

@@ -170,20 +170,14 @@ def train(args, config: Config = DEFAULT, sarl: SARLConfig = SARLConfig(), *, ep
     `episodes` and `val_episodes` replace the dataset's train and val splits (`scaffold.TrainRun`)."""
     scaffold.check_kinematic(args, "sarl")
     B = int(arg(args, "num_envs", DEFAULT_NUM_ENVS))
-    transitions = (scaffold.whole_units(DEFAULT_TRANSITIONS, B) if getattr(args, "transitions", None) is None
-                   else int(args.transitions))
-    seed = int(arg(args, "seed", 0))
-    run = scaffold.TrainRun(
-        "sarl", dataset=args.dataset, setting=args.setting, transitions=transitions, unit=B,
-        unit_text=f"{B} envs stepped together", seed=seed,
-        eval_episodes=int(arg(args, "eval_episodes", DEFAULT_EVAL_EPISODES)), eval_points=CURVE_POINTS,
-        out=getattr(args, "out", None), data_dir=getattr(args, "data_dir", None), episodes=episodes,
-        val_episodes=val_episodes,
-        config=config, quiet=bool(getattr(args, "quiet", False)), command=scaffold.command_from_args("sarl", args, transitions), label="SARL",
+    run = scaffold.TrainRun.from_args(
+        "sarl", args, default_transitions=DEFAULT_TRANSITIONS, unit=B, unit_text=f"{B} envs stepped together",
+        default_eval_episodes=DEFAULT_EVAL_EPISODES, eval_points=CURVE_POINTS, episodes=episodes,
+        val_episodes=val_episodes, config=config, label="SARL",
         options={"num_envs": B, "grad_steps_per_transition": GRAD_STEPS_PER_TRANSITION, "sarl": sarl.to_dict()},
     )
     with run:
-        return _train(run, B, seed, config, sarl)
+        return _train(run, B, run.seed, config, sarl)
 
 
 def _train(run: scaffold.TrainRun, B: int, seed: int, config: Config, sarl: SARLConfig) -> dict:

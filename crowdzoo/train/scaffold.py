@@ -415,6 +415,21 @@ class TrainRun:
     def _write_json(self, summary: dict) -> None:
         (self.out / "train.json").write_text(json.dumps(summary, indent=1, default=str, allow_nan=True))
 
+    @classmethod
+    def from_args(cls, method: str, args, *, default_transitions: int, unit: int, unit_text: str,
+                  default_eval_episodes: int, **kwargs) -> "TrainRun":
+        """A run of ``crowdzoo train METHOD`` arguments `args` (dataset, setting, transitions, seed, eval-episodes,
+        out, data-dir, quiet): the budget defaults to `default_transitions` rounded to whole `unit`s, and the
+        recorded command is `command_from_args`. `kwargs` go to the constructor (label, options, config, ...)."""
+        transitions = (whole_units(default_transitions, unit) if getattr(args, "transitions", None) is None
+                       else int(args.transitions))
+        return cls(method, dataset=args.dataset, setting=args.setting, transitions=transitions, unit=unit,
+                   unit_text=unit_text, seed=int(common.arg(args, "seed", 0)),
+                   eval_episodes=int(common.arg(args, "eval_episodes", default_eval_episodes)),
+                   out=getattr(args, "out", None), data_dir=getattr(args, "data_dir", None),
+                   quiet=bool(getattr(args, "quiet", False)),
+                   command=command_from_args(method, args, transitions), **kwargs)
+
     def __enter__(self) -> "TrainRun":
         return self
 
