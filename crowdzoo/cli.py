@@ -84,12 +84,24 @@ def cmd_eval(args) -> int:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
     if args.num_envs < 1:
         raise ValueError(f"--num-envs must be >= 1, got {args.num_envs}")
+    if args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
     episodes = _episodes(args)
     n = len(episodes) if args.episodes is None else min(args.episodes, len(episodes))
     subset = episodes[:n] if isinstance(episodes[:n], list) else [episodes[i] for i in range(n)]
-    policy = make_policy(args.policy, **_policy_kwargs(args))
-    result = evaluate(policy, subset, human_policy=SETTINGS[args.setting], backend=args.backend,
-                      config=_config(args), num_envs=args.num_envs, progress=not args.quiet, social=True)
+    kwargs = _policy_kwargs(args)
+    policy = make_policy(args.policy, **kwargs)
+    if args.workers > 1 or args.address:
+        from crowdzoo.eval.distributed import evaluate_sharded
+
+        if kwargs.get("checkpoint") is not None:  # the tasks may run in another working directory
+            kwargs["checkpoint"] = str(Path(kwargs["checkpoint"]).resolve())
+        result = evaluate_sharded(args.policy, kwargs, subset, workers=args.workers, address=args.address,
+                                  human_policy=SETTINGS[args.setting], backend=args.backend, config=_config(args),
+                                  num_envs=args.num_envs, progress=not args.quiet, social=True)
+    else:
+        result = evaluate(policy, subset, human_policy=SETTINGS[args.setting], backend=args.backend,
+                          config=_config(args), num_envs=args.num_envs, progress=not args.quiet, social=True)
     robot = "" if getattr(args, "robot", "paper") == "paper" else f", {args.robot} robot"
     title = f"{args.policy} on {args.dataset} ({args.setting}, {n} {args.split} episodes, {args.backend}{robot})"
     ci = confidence_intervals(result.records)
@@ -439,6 +451,10 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=int, default=0, help="seed of stochastic policies")
     e.add_argument("--json", default=None, help="write metrics and per-episode records here")
     e.add_argument("--num-envs", type=int, default=16, help="episodes run side by side")
+    e.add_argument("--workers", type=int, default=1,
+                   help="Ray tasks the episodes are sharded over (a local cluster of that many CPUs; records equal "
+                        "one process's; needs crowdzoo[ray])")
+    e.add_argument("--address", default=None, help="an existing Ray cluster to run the --workers tasks on")
     e.add_argument("--checkpoint", default=None, help="policy weights (learned policies)")
     e.add_argument("--follow", default=None, choices=list(FOLLOW_POINTS),
                    help="mpc policies: where the MPC aims (goal, carrot 1 m ahead, or the space-time plan's point)")
@@ -561,7 +577,7 @@ def main(argv: list[str] | None = None) -> int:
         first_run_notice()
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, TypeError, HeadlessGLError) as exc:
+    except (ValueError, FileNotFoundError, ModuleNotFoundError, TypeError, HeadlessGLError) as exc:
         print(f"crowdzoo: error: {exc}", file=sys.stderr)
         return 2
 
