@@ -426,6 +426,13 @@ def cmd_train(args) -> int:
         print(f"crowdzoo train {args.method}: {', '.join(only_hicrowd)} only apply to hicrowd", file=sys.stderr)
         return 2
     args.mpc_cost = _cost(args)
+    if args.seeds is not None:
+        seeds_mod = import_train_module("crowdzoo.train.seeds", "training")
+        seeds_mod.report(seeds_mod.train_seeds(args.method, args, seeds_mod.parse_seeds(args.seeds),
+                                               workers=args.workers, address=args.address))
+        return 0
+    if args.workers != 1 or args.address:
+        raise ValueError("--workers and --address run several --seeds at once; give --seeds too")
     return int(import_train_module(TRAINERS[args.method], "training").main(args) or 0)
 
 
@@ -500,6 +507,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="training transitions, exactly: a multiple of what the trainer collects at once (B envs; "
                         "PPO: B envs x its steps per update); default: the method's")
     t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--seeds", default=None, metavar="0,1,2",
+                   help="one run per seed (each in <out>/seed<S>/; seeds.json beside them ranks them on val)")
+    t.add_argument("--workers", type=int, default=1, help="with --seeds: Ray tasks run that many seeds at once")
+    t.add_argument("--address", default=None, help="with --seeds: an existing Ray cluster to run them on")
     t.add_argument("--num-envs", type=int, default=None)
     t.add_argument("--out", default=None, help="run folder (default runs/<method>/<dataset>_<setting>_<time>/; "
                    "never inside the shipped policies/): policy.pt, policy_last.pt, policy.md, curve, train.json, tb/")

@@ -566,3 +566,24 @@ def test_the_default_command_trains_the_recommended_recipe_and_paper_is_one_flag
     assert (ppo.prior, ppo.prior_anchor, ppo.cost) == ("none", 0.0, MPC_COSTS[RECIPES["recommended"]["cost"]])
     with pytest.raises(ValueError, match="valid recipes"):
         HiCrowdTrainOptions(recipe="best").resolved()
+
+
+def test_seeds_run_side_by_side_on_ray_as_they_would_alone(tmp_path):
+    """`crowdzoo train hicrowd --seeds 3,4 --workers 2`: each seed is a run of its own, and a seed trains the same
+    weights on a Ray worker as in this process."""
+    pytest.importorskip("ray")
+    from crowdzoo.cli import main
+    from crowdzoo.train.seeds import parse_seeds
+
+    base = ["train", "hicrowd", "--algo", "sac", "--transitions", "32", "--num-envs", "4", "--eval-episodes", "2",
+            "--quiet"]
+    assert main(base + ["--seeds", "3,4", "--workers", "2", "--out", str(tmp_path / "s")]) == 0
+    summary = json.loads((tmp_path / "s" / "seeds.json").read_text())
+    assert [r["seed"] for r in summary["seeds"]] == [3, 4] and summary["best_seed"] in (3, 4)
+    assert main(base + ["--seed", "4", "--out", str(tmp_path / "alone")]) == 0
+    a, _ = common.load_checkpoint(tmp_path / "s" / "seed4" / "policy_last.pt", kind="hicrowd")
+    b, _ = common.load_checkpoint(tmp_path / "alone" / "policy_last.pt", kind="hicrowd")
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    with pytest.raises(ValueError, match="distinct"):
+        parse_seeds("1,1")
+    assert main(base + ["--workers", "2", "--out", str(tmp_path / "x")]) == 2
