@@ -64,6 +64,41 @@ def unicycle_step(pose: np.ndarray, control: np.ndarray, dt: float) -> np.ndarra
     return out
 
 
+@njit(cache=True, inline="always")
+def _clip_scalar_bounds(x, lo, hi):
+    """np.clip of one finite float between scalar bounds, bit for bit (x itself where it equals a bound, so a
+    −0.0 stays −0.0)."""
+    if x < lo:
+        return lo
+    if x > hi:
+        return hi
+    return x
+
+
+@njit(cache=True, inline="always")
+def _clip_array_bounds(x, lo, hi):
+    """np.clip of one finite float between array bounds, bit for bit: NumPy's loop for array bounds computes
+    min(max(x, lo), hi) and takes the bound where x equals it (which differs from the scalar loop only in the
+    sign of a zero)."""
+    x = x if x > lo else lo
+    return x if x < hi else hi
+
+
+@njit(cache=True)
+def clip_limits(v, w, v_prev, w_prev, v_min, v_max, omega_max, dv, dw, accel_limited):
+    """`clip_control` then `limit_acceleration` of one robot's (v, ω), compiled, with the same results bit for
+    bit: dv, dw are ``max_accel·dt`` and ``max_yaw_accel·dt`` (NaN for an unlimited channel), applied only when
+    `accel_limited`."""
+    v = _clip_scalar_bounds(v, v_min, v_max)
+    w = _clip_scalar_bounds(w, -omega_max, omega_max)
+    if accel_limited:
+        if not math.isnan(dv):
+            v = _clip_array_bounds(v, v_prev - dv, v_prev + dv)
+        if not math.isnan(dw):
+            w = _clip_array_bounds(w, w_prev - dw, w_prev + dw)
+    return v, w
+
+
 @njit(cache=True)
 def arc_batch(pose, control, dt, out):
     for b in range(pose.shape[0]):

@@ -37,6 +37,9 @@ from crowdzoo.core.episode import Episode
 
 
 _NO_CONTACT = np.zeros(0, bool)
+_F64 = np.dtype(np.float64)
+_FUSED_ERRORS = {1: "robot_action holds NaN or inf",
+                 2: "human_pref holds NaN or inf for a pedestrian in the scene that human_override selects"}
 
 
 class HumanBehaviour(Protocol):
@@ -215,12 +218,25 @@ class World:
         """
         cfg = self.config
         B = self.num_envs
-        robot_action = np.asarray(robot_action, dtype=np.float64)
+        if type(robot_action) is not np.ndarray or robot_action.dtype is not _F64:
+            robot_action = np.asarray(robot_action, dtype=np.float64)
         if robot_action.shape != (B, 2):
             raise ValueError(f"robot_action must have shape ({B}, 2), got {robot_action.shape}")
+        live = ~self.done
+        fused = self._fused_step()
+        if fused is not None:
+            # One compiled call for the whole step (the inputs are checked in it, before any state changes).
+            ev_bool = np.zeros((3, B), bool)
+            ev_float = np.zeros((3, B))
+            code = fused(self, np.ascontiguousarray(robot_action), human_pref, human_override, ev_bool, ev_float)
+            if code:
+                raise ValueError(_FUSED_ERRORS[code])
+            return StepEvents(
+                collision=ev_bool[0], goal=ev_bool[1], timeout=ev_bool[2], min_distance=ev_float[0],
+                progress=ev_float[1], path_length=ev_float[2], active=live,
+            )
         if not np.all(np.isfinite(robot_action)):
             raise ValueError("robot_action holds NaN or inf")
-        live = ~self.done
         control = limit_acceleration(clip_control(robot_action, cfg.robot), self.robot_control, cfg.robot, cfg.world.dt)
         if not self.robot_present:
             control = np.zeros_like(control)  # no robot: it stays parked where the episode put it
@@ -245,6 +261,13 @@ class World:
             collision=collision, goal=goal, timeout=timeout, min_distance=min_d,
             progress=progress, path_length=step_len, active=live,
         )
+
+    def _fused_step(self):
+        """The behaviour's one-call step (`OrcaHumans.fused_step`) when this world can use it: the kinematic
+        robot (`_move_robot` not overridden by a physics backend); else None, and `step` runs its parts."""
+        if type(self)._move_robot is not World._move_robot:
+            return None
+        return getattr(self.humans, "fused_step", None)
 
     def _move_robot(self, control: np.ndarray, new_human_pos: np.ndarray, new_human_active: np.ndarray):
         """The robot's next pose (B, 3) under `control` (B, 2), and per-env contact flags (B,) bool.

@@ -571,6 +571,16 @@ def _orca_batch(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask, 
     code = _first_bad(pos, vel, pref, radius, max_speed, mask, has_mask)
     if code != 0:
         return code
+    _orca_batch_unchecked(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask, has_mask, dt,
+                          neighbor_dist, max_neighbors, time_horizon, out)
+    return 0
+
+
+@njit(cache=True, fastmath=False)
+def _orca_batch_unchecked(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask, has_mask, dt,
+                          neighbor_dist, max_neighbors, time_horizon, out):
+    """`_orca_batch` without the validation pass, for callers whose inputs were validated where they entered
+    (the world's fused step: its state is checked at reset, the actions at the public step)."""
     n_env = pos.shape[0]
     n = pos.shape[1]
     k_max = min(max_neighbors, max(n - 1, 0))
@@ -591,7 +601,6 @@ def _orca_batch(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask, 
         _orca_env(pos[b], vel[b], pref[b], radius[rb], radius_val, max_speed[sb], speed_val, mask[mb], has_mask,
                   dt, range_sq, k_max, time_horizon, out[b], cell_of, cell_start, cell_agents, cell_xy, nb_idx,
                   nb_dsq, nb_count, lines, proj)
-    return 0
 
 
 @njit(cache=True, fastmath=False)

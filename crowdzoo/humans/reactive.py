@@ -27,8 +27,11 @@ import math
 import numpy as np
 from numba import njit
 
+from crowdzoo.core.world import _advance
+
 from crowdzoo.config import DEFAULT, OrcaConfig
-from crowdzoo.humans.orca import orca_step
+from crowdzoo.core.robot import arc_batch, clip_limits
+from crowdzoo.humans.orca import _orca_batch_unchecked, orca_step
 
 
 class OrcaHumans:
@@ -96,6 +99,101 @@ class OrcaHumans:
             new_pos, out_vel, new_active,
         )
         return new_pos, out_vel, new_active
+
+    def fused_params(self, world) -> np.ndarray:
+        """The scalars of `fused_step` as one float64 array (cached per config: one argument to dispatch)."""
+        key = (world.config, self.orca)
+        if getattr(self, "_params_key", None) != key:
+            cfg, o = world.config, self.orca
+            r = cfg.robot
+            nan = math.nan
+            self._params = np.array([
+                r.v_min, r.v_max, r.omega_max,
+                nan if r.max_accel is None else r.max_accel * cfg.world.dt,
+                nan if r.max_yaw_accel is None else r.max_yaw_accel * cfg.world.dt,
+                cfg.world.dt, r.radius, r.v_max, o.neighbor_dist, float(o.max_neighbors), o.time_horizon,
+                o.goal_tolerance ** 2, cfg.world.collision_distance, cfg.world.goal_radius,
+                1.0 if r.accel_limited else 0.0,
+            ], np.float64)
+            self._params_key = key
+        return self._params
+
+    def fused_step(self, world, action, pref_override, override, ev_bool, ev_float) -> int:
+        """The whole `World.step` of the kinematic world in one compiled call: clip the action, ORCA, integrate,
+        move the robot and record the events (into ev_bool (3, B): collision, goal, timeout; ev_float (3, B):
+        min distance, progress, path length). The same operations, in the same order, as `step` followed by
+        the world's own steps, so the results are bit for bit those of the unfused path. Returns 0, or before
+        changing anything 1 for a non-finite action, 2 for a non-finite pedestrian action that applies."""
+        has_override = override is not None and pref_override is not None
+        if has_override:
+            pref_override = np.ascontiguousarray(pref_override, dtype=np.float64)
+            override = np.ascontiguousarray(override, dtype=np.bool_)
+        else:
+            pref_override, override = _NO_PREF, _NO_OVERRIDE
+        return _fused_step(
+            action, self.fused_params(world), pref_override, override, has_override, world.robot_present,
+            world.robot_pose, world.robot_control, world.robot_goal, world.human_pos, world.human_vel,
+            world.human_goal, world.human_pref_speed, world.human_active, world.human_radius, self.max_speed,
+            self.entry, world.track_pos, world.track_vel, world.t, world.max_steps, world.done, ev_bool, ev_float,
+        )
+
+
+_NO_PREF = np.zeros((1, 1, 2))
+_NO_OVERRIDE = np.zeros((1, 1), np.bool_)
+
+
+@njit(cache=True)
+def _fused_step(action, params, pref_override, override, has_override, robot_present, pose, control_state, goal,
+                hpos, hvel, hgoal, hpref_speed, hactive, hradius, max_speed, entry, track_pos, track_vel, t,
+                max_steps, done, ev_bool, ev_float):
+    B, N = hactive.shape
+    for b in range(B):
+        if not (math.isfinite(action[b, 0]) and math.isfinite(action[b, 1])):
+            return 1
+    if has_override:
+        for b in range(B):
+            for n in range(N):
+                if override[b, n] and hactive[b, n] and not (
+                        math.isfinite(pref_override[b, n, 0]) and math.isfinite(pref_override[b, n, 1])):
+                    return 2
+    dt = params[5]
+    control = np.empty((B, 2))
+    for b in range(B):
+        if robot_present:
+            v, w = clip_limits(action[b, 0], action[b, 1], control_state[b, 0], control_state[b, 1], params[0],
+                               params[1], params[2], params[3], params[4], params[14] != 0.0)
+            control[b, 0] = v
+            control[b, 1] = w
+        else:
+            control[b, 0] = 0.0
+            control[b, 1] = 0.0
+    all_pos = np.empty((B, N + 1, 2))
+    all_vel = np.empty((B, N + 1, 2))
+    all_pref = np.empty((B, N + 1, 2))
+    radius = np.empty((B, N + 1))
+    vmax = np.empty((B, N + 1))
+    mask = np.empty((B, N + 1), np.bool_)
+    if has_override:
+        _prepare(hpos, hvel, hgoal, hpref_speed, hactive, pose, control_state, max_speed, hradius, pref_override,
+                 override, dt, params[6], params[7], robot_present, all_pos, all_vel, all_pref, radius, vmax, mask)
+    else:
+        _prepare(hpos, hvel, hgoal, hpref_speed, hactive, pose, control_state, max_speed, hradius,
+                 np.zeros((B, N, 2)), np.zeros((B, N), np.bool_), dt, params[6], params[7], robot_present,
+                 all_pos, all_vel, all_pref, radius, vmax, mask)
+    orca_vel = np.empty((B, N + 1, 2))
+    _orca_batch_unchecked(all_pos, all_vel, all_pref, radius, 0.0, vmax, 0.0, mask, True, dt, params[8],
+                          int(params[9]), params[10], orca_vel)
+    new_pos = np.empty((B, N, 2))
+    new_vel = np.empty((B, N, 2))
+    new_active = np.empty((B, N), np.bool_)
+    _finish(hpos, hactive, hgoal, orca_vel, entry, track_pos, track_vel, t, dt, params[11], new_pos, new_vel,
+            new_active)
+    new_pose = np.empty((B, 3))
+    arc_batch(pose, control, dt, new_pose)
+    _advance(pose, control_state, goal, hpos, hvel, hactive, t, max_steps, done, control, new_pose, ev_bool[0],
+             False, new_pos, new_vel, new_active, dt, params[12], params[13], robot_present, ev_bool[0],
+             ev_bool[1], ev_bool[2], ev_float[0], ev_float[1], ev_float[2])
+    return 0
 
 
 @njit(cache=True)
