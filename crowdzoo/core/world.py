@@ -31,7 +31,7 @@ import numpy as np
 from numba import njit
 
 from crowdzoo.config import DEFAULT, Config
-from crowdzoo.core.observation import build_observation
+from crowdzoo.core.observation import _observe_kernel, observation_dim
 from crowdzoo.core.robot import arc_batch, clip_control, limit_acceleration
 from crowdzoo.core.episode import Episode
 
@@ -294,16 +294,21 @@ class World:
         """World-frame robot velocity v·(cos θ, sin θ). Shape: (B, 2), m/s."""
         v = self.robot_control[:, 0]
         th = self.robot_pose[:, 2]
-        return np.stack([v * np.cos(th), v * np.sin(th)], axis=-1)
+        out = np.empty((self.num_envs, 2))
+        np.multiply(v, np.cos(th), out=out[:, 0])
+        np.multiply(v, np.sin(th), out=out[:, 1])
+        return out
 
     def observe(self) -> tuple[np.ndarray, np.ndarray]:
         """The robot observations (B, D) float32 and the observed pedestrian indices (B, K), -1 = padding."""
-        w = self.config.world
-        return build_observation(
-            self.robot_pose, self.robot_control, self.robot_goal,
-            self.human_pos, self.human_vel, self.human_active,
-            max_humans=w.max_humans_observed, observation_radius=w.observation_radius,
-        )
+        # `build_observation` without its argument conversions: the state arrays are C-contiguous float64 / bool
+        # by construction (`_allocate`).
+        K = self.config.world.max_humans_observed
+        out = np.zeros((self.num_envs, observation_dim(K)), dtype=np.float32)
+        index = np.full((self.num_envs, K), -1, dtype=np.int64)
+        _observe_kernel(self.robot_pose, self.robot_control, self.robot_goal, self.human_pos, self.human_vel,
+                        self.human_active, float(self.config.world.observation_radius) ** 2, out, index)
+        return out, index
 
 
 @njit(cache=True)

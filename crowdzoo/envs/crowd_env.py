@@ -267,12 +267,12 @@ class CrowdParallelEnv(ParallelEnv):
         w = self.world
         active = w.human_active[0, :n]
         self._joined = active.copy()
-        self.agents = [ROBOT] + [human_agent(k) for k in np.flatnonzero(active)]
+        self._set_agents(np.flatnonzero(active))
         self._path_total = 0.0
         self._min_total = float(w.min_human_distance()[0])
         self._trail = [w.robot_pose[0, :2].copy()]
         self._human_trail = [np.where(active[:, None], w.human_pos[0, :n], np.nan)]
-        obs = self._observations(self.agents)
+        obs = self._observations(self._live_slots)
         infos = {a: {} for a in self.agents}
         infos[ROBOT] = self._robot_info(None)
         return obs, infos
@@ -280,25 +280,31 @@ class CrowdParallelEnv(ParallelEnv):
     def step(self, actions: dict[str, Any]):
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
-        unknown = sorted(str(a) for a in actions if not isinstance(a, str) or a not in self._slot)
+        slot = self._slot
+        unknown = sorted(str(a) for a in actions if not isinstance(a, str) or a not in slot)
         if unknown:
             raise ValueError(f"actions given for agents that are not possible agents of this env: {unknown} "
                              f"(robot_0, human_0 … human_{self.options.max_humans - 1})")
         live = self.agents
-        in_scene = set(live)
+        if live is not self._agents_list:  # someone replaced `agents`: read the slots from the names
+            self._live_slots = np.array(sorted(slot[a] for a in live if a != ROBOT), np.int64)
+            self._agents_list = live
+        live_slots = self._live_slots
         w = self.world
         robot_action = np.zeros((1, 2))
         if actions.get(ROBOT) is not None:
             robot_action[0] = check_action(ROBOT, actions[ROBOT], (2,))
         pref = override = None
-        human_actions = [(a, u) for a, u in actions.items() if a != ROBOT and u is not None and a in in_scene]
-        if human_actions:
-            pref = np.zeros((1, w.N, 2))
-            override = np.zeros((1, w.N), bool)
-            for agent, u in human_actions:
-                k = self._slot[agent]
-                pref[0, k] = check_action(agent, u, (2,))
-                override[0, k] = True
+        if len(actions) > (ROBOT in actions):
+            in_scene = set(live)
+            human_actions = [(a, u) for a, u in actions.items() if a != ROBOT and u is not None and a in in_scene]
+            if human_actions:
+                pref = np.zeros((1, w.N, 2))
+                override = np.zeros((1, w.N), bool)
+                for agent, u in human_actions:
+                    k = slot[agent]
+                    pref[0, k] = check_action(agent, u, (2,))
+                    override[0, k] = True
         events = w.step(robot_action, pref, override)
         n = self.episode.num_humans
         active = w.human_active[0, :n]
@@ -307,35 +313,59 @@ class CrowdParallelEnv(ParallelEnv):
         self._path_total += float(events.path_length[0])
         self._min_total = min(self._min_total, float(events.min_distance[0]))
 
-        done = bool(events.done[0])
-        robot_term, robot_trunc = bool(events.terminated[0]), bool(events.timeout[0])
-        terminations = dict.fromkeys(live, False)
-        truncations = dict.fromkeys(live, False)
-        terminations[ROBOT], truncations[ROBOT] = robot_term, robot_trunc
+        collision, goal, timeout = bool(events.collision[0]), bool(events.goal[0]), bool(events.timeout[0])
+        robot_term, robot_trunc = collision or goal, timeout
+        names = self.possible_agents
         entered: list[str] = []
-        if done:
-            for agent in live[1:]:
-                terminations[agent], truncations[agent] = robot_term, robot_trunc
+        if robot_term or robot_trunc:  # every pedestrian in the scene ends with the robot's flags
+            terminations = dict.fromkeys(live, robot_term)
+            truncations = dict.fromkeys(live, robot_trunc)
+            terminations[ROBOT], truncations[ROBOT] = robot_term, robot_trunc
+            out_slots = live_slots
+            stay_slots = None
         else:
-            for agent in live[1:]:
-                if not active[self._slot[agent]]:
-                    terminations[agent] = True  # left the scene
-            new = active & ~self._joined
+            terminations = dict.fromkeys(live, False)
+            truncations = dict.fromkeys(live, False)
+            still = active[live_slots]
+            stay_slots = live_slots
+            if not still.all():
+                for k in live_slots[~still].tolist():
+                    terminations[names[k + 1]] = True  # left the scene
+                stay_slots = live_slots[still]
+            new = np.flatnonzero(active & ~self._joined)
             self._joined |= active
-            entered = [human_agent(k) for k in np.flatnonzero(new)]
-            terminations.update(dict.fromkeys(entered, False))
-            truncations.update(dict.fromkeys(entered, False))
+            out_slots = live_slots
+            if new.size:
+                entered = [names[k + 1] for k in new.tolist()]
+                terminations.update(dict.fromkeys(entered, False))
+                truncations.update(dict.fromkeys(entered, False))
+                out_slots = np.concatenate([live_slots, new])
+                stay_slots = np.sort(np.concatenate([stay_slots, new]))
         out = live + entered
-        obs = self._observations(out)
+        obs = self._observations(out_slots)
         rewards = dict.fromkeys(out, 0.0)
-        rewards[ROBOT] = float(navigation_reward(events, self.config.reward)[0])
+        rc = self.config.reward
+        # navigation_reward of this one env, in Python floats (the same IEEE operations in the same order)
+        rewards[ROBOT] = (rc.lambda_dist * float(events.progress[0]) + rc.goal_reward * float(goal)
+                          + rc.collision_penalty * float(collision))
         infos = {a: {} for a in out}
         infos[ROBOT] = self._robot_info(events)
-        stay = [a for a in out if not (terminations[a] or truncations[a])]
-        self.agents = sorted(stay, key=self._slot.__getitem__)
+        if stay_slots is None:
+            self.agents = []
+            self._agents_list = self.agents
+            self._live_slots = stay_slots = np.zeros(0, np.int64)
+        else:
+            self._set_agents(stay_slots)
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terminations, truncations, infos
+
+    def _set_agents(self, human_slots: np.ndarray) -> None:
+        """`agents` = the robot and the pedestrians of `human_slots` (ascending), remembered with their slots."""
+        names = self.possible_agents
+        self._live_slots = np.asarray(human_slots, np.int64)
+        self.agents = [ROBOT] + [names[k + 1] for k in self._live_slots.tolist()]
+        self._agents_list = self.agents
 
     def observe(self, agent: str) -> np.ndarray:
         """The current observation of any possible agent (a new array). A pedestrian that is not in `agents`
@@ -373,24 +403,28 @@ class CrowdParallelEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ helpers
     def _human_observations(self, ks: np.ndarray) -> np.ndarray:
-        """Observations of pedestrians `ks` (M,) in the current state. Shape: (M, 11), float32."""
+        """Observations of pedestrians `ks` (M,) (slots of this episode's crowd) in the current state. Shape:
+        (M, 11), float32."""
         w = self.world
-        h = np.zeros((len(ks), HUMAN_OBS_DIM), np.float32)
-        h[:, 0:2] = w.human_pos[0, ks]
-        h[:, 2:4] = w.human_vel[0, ks]
-        h[:, 4:6] = w.human_goal[0, ks]
-        h[:, 6:8] = w.robot_pose[0, :2] - w.human_pos[0, ks]
+        n = self.episode.num_humans
+        pos = w.human_pos[0, :n]
+        h = np.empty((n, HUMAN_OBS_DIM), np.float32)  # every pedestrian of the episode, by slices; then pick ks
+        h[:, 0:2] = pos
+        h[:, 2:4] = w.human_vel[0, :n]
+        h[:, 4:6] = w.human_goal[0, :n]
+        h[:, 6:8] = w.robot_pose[0, :2] - pos
         h[:, 8:10] = w.robot_velocity()[0]
-        h[:, 10] = w.human_active[0, ks]
-        return h
+        h[:, 10] = w.human_active[0, :n]
+        return h[ks]
 
-    def _observations(self, agents: list[str]) -> dict[str, np.ndarray]:
+    def _observations(self, human_slots: np.ndarray) -> dict[str, np.ndarray]:
+        """The robot's and the pedestrians' of `human_slots` observations, keyed robot first, then in slot order
+        as given."""
         robot_obs, self._observed_index = self.world.observe()
         obs = {ROBOT: robot_obs[0]}
-        humans = [a for a in agents if a != ROBOT]
-        if humans:
-            h = self._human_observations(np.array([self._slot[a] for a in humans]))
-            obs.update(zip(humans, h))
+        if len(human_slots):
+            names = self.possible_agents
+            obs.update(zip([names[k + 1] for k in human_slots.tolist()], self._human_observations(human_slots)))
         return obs
 
     def _robot_info(self, events) -> dict[str, Any]:
@@ -400,7 +434,8 @@ class CrowdParallelEnv(ParallelEnv):
             "episode_index": self.episode_index,
             "time": float(w.t[0] * self.config.world.dt),
             "speed": float(w.robot_control[0, 0]),
-            "min_distance": float(w.min_human_distance()[0]),
+            # right after a step, the events' min_distance is the world's min_human_distance()
+            "min_distance": float((w.min_human_distance() if events is None else events.min_distance)[0]),
             "collision": False,
             "goal": False,
             "timeout": False,

@@ -156,23 +156,39 @@ class CrowdVectorEnv(VectorEnv):
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (self.num_envs, 2):
             raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
-        pending = self._pending.copy()
-        bad = ~np.all(np.isfinite(a), axis=1) & ~pending
-        if bad.any():
+        pending = self._pending
+        any_pending = pending.any()
+        if any_pending:
+            pending = pending.copy()
+            # the actions of envs being reset are ignored (not checked): finished envs are frozen in the world
+            bad = ~np.all(np.isfinite(a), axis=1) & ~pending
+            a = np.where(pending[:, None], 0.0, a)
+        else:
+            bad = None
+        if bad is not None and bad.any():
             raise ValueError(f"actions for env(s) {np.flatnonzero(bad).tolist()} hold NaN or inf")
-        if pending.any():
-            a = np.where(pending[:, None], 0.0, a)  # finished envs are frozen in the world: this moves nothing
-        events = self.world.step(a)
-        self._path_total += np.where(events.active, events.path_length, 0.0)
-        self._min_total = np.where(events.active, np.minimum(self._min_total, events.min_distance), self._min_total)
-        reward = navigation_reward(events, self.config.reward).astype(np.float64)
-        terminated = events.terminated.copy()
-        truncated = events.timeout.copy()
+        try:
+            events = self.world.step(a)  # checks the actions before changing anything
+        except ValueError:
+            bad = ~np.all(np.isfinite(a), axis=1)
+            if bad.any():
+                raise ValueError(f"actions for env(s) {np.flatnonzero(bad).tolist()} hold NaN or inf") from None
+            raise
+        active = events.active
+        if any_pending or not active.all():
+            self._path_total += np.where(active, events.path_length, 0.0)
+            self._min_total = np.where(active, np.minimum(self._min_total, events.min_distance), self._min_total)
+        else:
+            self._path_total += events.path_length
+            np.minimum(self._min_total, events.min_distance, out=self._min_total)
+        reward = navigation_reward(events, self.config.reward)
+        terminated = events.terminated  # a new array: the events' arrays are this step's own
+        truncated = events.timeout.copy()  # infos["timeout"] holds the events' own
         if self.autoreset_mode is AutoresetMode.NEXT_STEP:
-            if pending.any():
+            if any_pending:
                 self._start(np.flatnonzero(pending))
             obs, _ = self.world.observe()
-            infos = self._infos(events, fresh=pending)
+            infos = self._infos(events, fresh=pending if any_pending else None)
             self._pending = terminated | truncated
             return obs, reward, terminated, truncated, infos
         obs, _ = self.world.observe()
@@ -196,7 +212,7 @@ class CrowdVectorEnv(VectorEnv):
         info = {
             "speed": w.robot_control[:, 0].copy(),
             "episode_index": self.episode_index.copy(),
-            "min_distance": w.min_human_distance(),
+            "min_distance": w.min_human_distance() if events is None else None,
         }
         if hasattr(w, "contact_infos"):  # physics backend: contact force (N) and the pedestrians touched
             info.update(w.contact_infos())
@@ -204,10 +220,12 @@ class CrowdVectorEnv(VectorEnv):
             info.update(collision=np.zeros(B, bool), goal=np.zeros(B, bool), timeout=np.zeros(B, bool),
                         path_length=np.zeros(B))
         else:
-            min_d = events.min_distance if fresh is None else np.where(fresh, info["min_distance"],
+            # The events' arrays are this step's own (nothing else holds them): no copies needed. Right after a
+            # step, events.min_distance is the world's min_human_distance() for every env.
+            min_d = events.min_distance if fresh is None else np.where(fresh, w.min_human_distance(),
                                                                        events.min_distance)
-            info.update(collision=events.collision.copy(), goal=events.goal.copy(), timeout=events.timeout.copy(),
-                        path_length=events.path_length.copy(), min_distance=min_d.copy())
+            info.update(collision=events.collision, goal=events.goal, timeout=events.timeout,
+                        path_length=events.path_length, min_distance=min_d)
         info.update(episode_path_length=self._path_total.copy(), episode_min_distance=self._min_total.copy())
         return info
 
