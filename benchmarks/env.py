@@ -1,107 +1,114 @@
-"""Robot env-steps per second with 20 and 60 ORCA pedestrians, single env and a batch of 64.
+"""Robot env-steps per second with 20 and 60 ORCA pedestrians, single env and a batch of 64, and the same
+workload in the pip-installable peers, side by side, in one run.
 
-Anchor: CrowdNav (vita-epfl), measured on this machine's kind: 162 steps/s with 20 humans, 3.4k with 5.
-Goal: >= 5k steps/s single and >= 20k batched at 20 humans, on one core.
+Anchors: CrowdNav (vita-epfl), measured on this machine's kind on another day: 162 steps/s with 20 humans, 3.4k
+with 5 (a fixed figure, kept as a column). The peers are measured here, in the same run, when installed
+(``pip install "crowdzoo[bench]"``): navground 0.7 (`navground`, its C++ `World.run`), navground-learning 0.2
+(its Gymnasium and PettingZoo envs, and a Gymnasium SyncVectorEnv of them) and ir-sim 2.12 (ORCA group behaviour
+through `pyrvo`). Goal: >= 5k steps/s single and >= 20k batched at 20 humans, on one core.
 
-    python benchmarks/env.py [--seconds 2]
+    python benchmarks/env.py [--seconds 1] [--rounds 5] [--no-peers]
 
-Each row is the median of 5 timed runs. "vector" is `crowdzoo.vector_env` (robot-only, batched); "parallel" is
-`crowdzoo.parallel_env` stepping only the robot (every pedestrian is still an agent with an observation).
+Every timer runs once per round, in the same order, for `--seconds`; rounds interleave so that load on the shared
+machine hits every row alike. A row gives the median over rounds; a peer row gives crowdzoo's rate divided by
+the peer's in each round, and the median of those ratios. The matched workload (agent count, radius 0.25 m, ORCA
+time horizon 5 s, 10 neighbours, neighbour distance 10 m, dt 0.1 s, the crowd sees the robot, observations
+computed where the env computes them) and what still differs are in benchmarks/peers.py.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import time
+import statistics
+import sys
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-import numpy as np
-
-import crowdzoo
-from crowdzoo.core.episode import Episode, finite_difference_velocities
+import peers as P  # noqa: E402
+from peers import crowd_episode  # noqa: E402,F401  (kept importable from here)
 
 CROWDNAV = {5: 3400.0, 20: 162.0}
+PEER_N = 20
+
+# (label, crowdzoo timer name, peer label, peer timer name)
+PAIRS = [
+    ("raw world step, one env", "cz_world", "navground 0.7 World.run (C++ loop, no observation)", "ng_world"),
+    ("Gymnasium env, one env", "cz_vector_1", "navground-learning NavgroundEnv", "ng_gym"),
+    ("PettingZoo parallel env", "cz_parallel", "navground-learning parallel_env (robot only)", "ng_parallel"),
+    ("64 envs", "cz_vector_64", "SyncVectorEnv of 64 NavgroundEnv", "ng_vector_64"),
+    ("raw world step, one env", "cz_world", "ir-sim 2.12 env.step (pyrvo ORCA, no observation)", "irsim"),
+]
+CZ_LABEL = {"cz_world": "World.step + observe, B = 1", "cz_vector_1": "vector_env, B = 1",
+            "cz_parallel": "parallel_env", "cz_vector_64": "vector_env, B = 64"}
 
 
-def crowd_episode(n: int, seed: int, steps: int = 100) -> Episode:
-    """n pedestrians at 0.3 agents/m², each walking at 1 m/s towards a far destination in a random direction, so
-    all n stay in the scene for the whole 10 s episode; the robot starts in the middle. Envs reset when the
-    episode ends (time limit or collision), and resets count in the rate, as in training."""
-    rng = np.random.default_rng(seed)
-    side = np.sqrt(n / 0.3)
-    T = steps + 1
-    start = rng.uniform(0, side, (n, 2))
-    start = start[np.hypot(*(start - side / 2).T) > 1.0][: n]
-    while len(start) < n:
-        p = rng.uniform(0, side, 2)
-        if np.hypot(*(p - side / 2)) > 1.0:
-            start = np.vstack([start, p])
-    ang = rng.uniform(-np.pi, np.pi, n)
-    goal = start + 50.0 * np.stack([np.cos(ang), np.sin(ang)], 1)
-    pos = np.broadcast_to(start, (T, n, 2)).copy()
-    active = np.ones((T, n), bool)
-    return Episode(
-        name=f"bench/{n}", dataset="synthetic", scene="bench", seed=seed, dt=0.1,
-        robot_start=np.array([side / 2, side / 2]), robot_goal=np.array([side / 2 + 50.0, side / 2]), robot_heading=0.0,
-        time_limit=steps * 0.1, human_positions=pos, human_velocities=finite_difference_velocities(pos, active, 0.1),
-        human_active=active, human_goals=goal, human_pref_speed=np.full(n, 1.0),
-    )
-
-
-def time_vector(n: int, B: int, seconds: float) -> float:
-    eps = [crowd_episode(n, s) for s in range(B)]
-    env = crowdzoo.vector_env(num_envs=B, episodes=eps, human_policy="orca")
-    env.reset(seed=0)
-    a = np.tile([[0.02, 0.0]], (B, 1))
-    for _ in range(20):
-        env.step(a)
-    steps, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        for _ in range(20):
-            env.step(a)
-        steps += 20
-    return steps * B / (time.perf_counter() - t0)
-
-
-def time_parallel(n: int, seconds: float) -> float:
-    env = crowdzoo.parallel_env(episodes=[crowd_episode(n, 0)], human_policy="orca")
-    env.reset(seed=0)
-    act = {"robot_0": np.array([0.02, 0.0])}
-    for _ in range(20):
-        if not env.agents:
-            env.reset()
-        env.step(act)
-    steps, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        for _ in range(20):
-            if not env.agents:
-                env.reset()
-            env.step(act)
-        steps += 20
-    return steps / (time.perf_counter() - t0)
+def build(peers: bool) -> dict:
+    t = {}
+    for n in (20, 60):
+        t[f"vector_{n}_1"] = P.crowdzoo_vector(n, 1)
+        t[f"vector_{n}_64"] = P.crowdzoo_vector(n, 64)
+        t[f"parallel_{n}"] = P.crowdzoo_parallel(n)
+    t["cz_world"] = P.crowdzoo_world(PEER_N, 1)
+    if peers:
+        t["ng_world"] = P.navground_world(PEER_N)
+        t["ng_gym"] = P.navground_gym(PEER_N)
+        t["ng_parallel"] = P.navground_parallel(PEER_N)
+        t["ng_vector_64"] = P.navground_vector(PEER_N, 64)
+        t["irsim"] = P.irsim_env(PEER_N)
+    return t
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seconds", type=float, default=1.5)
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--seconds", type=float, default=1.0, help="seconds per timer per round")
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--no-peers", action="store_true", help="time crowdzoo only")
     args = ap.parse_args()
+    print(f"# python benchmarks/env.py --seconds {args.seconds} --rounds {args.rounds}  ({P.stamp()}, "
+          f"NUMBA_NUM_THREADS={os.environ['NUMBA_NUM_THREADS']})", flush=True)
+    timers = build(not args.no_peers)
+    rates = P.interleave(timers, args.seconds, args.rounds)
+    med = {k: statistics.median(v) for k, v in rates.items()}
+    alias = {"cz_vector_1": "vector_20_1", "cz_vector_64": "vector_20_64", "cz_parallel": "parallel_20"}
+
+    print()
+    print(f"crowdzoo, median of {args.rounds} interleaved rounds")
     print("| env | humans | B | env-steps/s (median) | CrowdNav anchor | ratio | goal |")
     print("|---|---:|---:|---:|---:|---:|---:|")
     for n in (20, 60):
-        rows = [
-            ("vector", 1, lambda: time_vector(n, 1, args.seconds), 5000 if n == 20 else None),
-            ("vector", 64, lambda: time_vector(n, 64, args.seconds), 20000 if n == 20 else None),
-            ("parallel", 1, lambda: time_parallel(n, args.seconds), None),
-        ]
-        for name, B, fn, goal in rows:
-            rate = float(np.median([fn() for _ in range(args.repeats)]))
-            anchor = CROWDNAV.get(n)
+        for name, B, key, goal in (("vector", 1, f"vector_{n}_1", 5000 if n == 20 else None),
+                                   ("vector", 64, f"vector_{n}_64", 20000 if n == 20 else None),
+                                   ("parallel", 1, f"parallel_{n}", None)):
+            rate, anchor = med[key], CROWDNAV.get(n)
             ratio = f"{rate / anchor:.0f}×" if anchor else "–"
             print(f"| {name} | {n} | {B} | {rate:,.0f} | {anchor if anchor else '–'} | {ratio} | "
-                  f"{'≥ %d' % goal if goal else '–'} |", flush=True)
+                  f"{'≥ %d' % goal if goal else '–'} |")
+    print(f"| World.step + observe | {PEER_N} | 1 | {med['cz_world']:,.0f} | 162.0 | "
+          f"{med['cz_world'] / 162.0:.0f}× | – |")
+    if args.no_peers:
+        return
+
+    print()
+    print(f"Against peers, side by side: 1 robot + {PEER_N} ORCA pedestrians, dt 0.1 s; env-steps/s, medians of "
+          f"{args.rounds} interleaved rounds; ratio = crowdzoo / peer in each round, then its median")
+    print("| workload | crowdzoo | env-steps/s | peer | env-steps/s | ratio per round | median ratio | "
+          "CrowdNav 162 (fixed) |")
+    print("|---|---|---:|---|---:|---|---:|---:|")
+    for label, cz, peer_label, peer in PAIRS:
+        czr = rates[alias.get(cz, cz)]
+        czm = statistics.median(czr)
+        if peer not in rates:
+            print(f"| {label} | {CZ_LABEL[cz]} | {czm:,.0f} | {peer_label}: {P.NOT_INSTALLED} | – | – | – | "
+                  f"{czm / 162.0:.0f}× |")
+            continue
+        per = [a / b for a, b in zip(czr, rates[peer])]
+        print(f"| {label} | {CZ_LABEL[cz]} | {czm:,.0f} | {peer_label} | {med[peer]:,.0f} | "
+              f"{' '.join(f'{r:.2f}' for r in per)} | {statistics.median(per):.2f}× | {czm / 162.0:.0f}× |")
+    print()
+    print("What still differs between the workloads:")
+    print(P.WORKLOAD_DIFFERENCES)
 
 
 if __name__ == "__main__":

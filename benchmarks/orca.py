@@ -10,12 +10,23 @@ Timed: one ``orca_step`` call (validation, neighbour search, ORCA lines, LPs) pe
 (called from Python) was; preferred velocities and the position update are outside the timer. The anchor is
 RVO2 -O3, single thread, on the development VM; the README quotes +-30% between runs.
 
-Run: ``python benchmarks/orca.py``.
+Peers, same run (when installed, ``pip install "crowdzoo[bench]"``): ``pyrvo`` (RVO2 2.0.3, float32, the
+pybind11 wheel ir-sim uses) and, where one is importable, Python-RVO2 (``rvo2``, RVO2 built at -O3), run on the
+same workload and timed the same way (one ``doStep`` per step; preferred velocities set outside the timer; the
+positions are the simulator's own). Each repeat runs crowdzoo then the peers, so the repeats interleave; the ratio
+column is peer / crowdzoo (above 1: crowdzoo is faster). "B x N" for a peer is B simulators stepped one after the
+other (their doStep times summed). pyrvo draws new goals from its own trajectory, so the runs are statistically,
+not bitwise, the same.
+
+Run: ``python benchmarks/orca.py [--repeats 5] [--timed 200]``.
 """
 
 from __future__ import annotations
 
+import argparse
+import os
 import statistics
+import sys
 import time
 
 import numpy as np
@@ -60,30 +71,136 @@ def _run(n_env: int, n: int, seed: int = 0) -> list[int]:
     return times
 
 
+def _run_rvo(mod, n_env: int, n: int, seed: int = 0) -> list[int]:
+    """The same run in an RVO2 binding (`pyrvo` or `rvo2`): n_env simulators, their doStep times summed per step."""
+    rng = np.random.default_rng(seed)
+    side = np.sqrt(n / DENSITY)
+    pos0 = rng.uniform(0.0, side, (n_env, n, 2))
+    goals = rng.uniform(0.0, side, (n_env, n, 2))
+    sims = []
+    for b in range(n_env):
+        if mod.__name__ == "rvo2":
+            s = mod.PyRVOSimulator(DT, PARAMS["neighbor_dist"], PARAMS["max_neighbors"], PARAMS["time_horizon"],
+                                   PARAMS["time_horizon"], RADIUS, MAX_SPEED)
+            for p in pos0[b]:
+                s.addAgent(tuple(map(float, p)))
+        else:
+            s = mod.RVOSimulator()
+            s.set_time_step(DT)
+            for p in pos0[b]:
+                s.add_agent([float(p[0]), float(p[1])], PARAMS["neighbor_dist"], PARAMS["max_neighbors"],
+                            PARAMS["time_horizon"], PARAMS["time_horizon"], RADIUS, MAX_SPEED)
+        sims.append(s)
+    pos = pos0.copy()
+    times = []
+    for step in range(WARMUP + TIMED):
+        arrived = np.hypot(*(goals - pos).transpose(2, 0, 1)) < RADIUS
+        if arrived.any():
+            goals[arrived] = rng.uniform(0.0, side, (int(arrived.sum()), 2))
+        pref = pref_velocity_towards(pos, goals, MAX_SPEED, DT)
+        total = 0
+        for b, s in enumerate(sims):
+            if mod.__name__ == "rvo2":
+                for i in range(n):
+                    s.setAgentPrefVelocity(i, (float(pref[b, i, 0]), float(pref[b, i, 1])))
+                t0 = time.perf_counter_ns()
+                s.doStep()
+                total += time.perf_counter_ns() - t0
+                pos[b] = [s.getAgentPosition(i) for i in range(n)]
+            else:
+                for i in range(n):
+                    s.set_agent_pref_velocity(i, [float(pref[b, i, 0]), float(pref[b, i, 1])])
+                t0 = time.perf_counter_ns()
+                s.do_step()
+                total += time.perf_counter_ns() - t0
+                for i in range(n):
+                    q = s.get_agent_position(i)
+                    pos[b, i] = (q.x, q.y)
+        if step >= WARMUP:
+            times.append(total)
+    return times
+
+
+def _peers() -> dict:
+    out = {}
+    for name in ("pyrvo", "rvo2"):
+        try:
+            out[name] = __import__(name)
+        except ImportError:
+            out[name] = None
+    return out
+
+
+def interleaved_us(n_env: int, n: int, peers: dict) -> dict[str, float | None]:
+    """Microseconds per call for crowdzoo and each installed peer: REPEATS interleaved repeats (crowdzoo, then the
+    peers), each step's fastest repeat, the median over steps."""
+    runs: dict[str, list] = {"crowdzoo": [], **{k: [] for k, m in peers.items() if m is not None}}
+    for _ in range(REPEATS):
+        runs["crowdzoo"].append(_run(n_env, n))
+        for k in runs:
+            if k != "crowdzoo":
+                runs[k].append(_run_rvo(peers[k], n_env, n))
+    out: dict[str, float | None] = {k: None for k in peers}
+    for k, rs in runs.items():
+        out[k] = statistics.median(min(r[i] for r in rs) for i in range(TIMED)) / 1e3
+    return out
+
+
+def main() -> None:
+    global REPEATS, TIMED
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeats", type=int, default=REPEATS)
+    ap.add_argument("--timed", type=int, default=TIMED)
+    args = ap.parse_args()
+    REPEATS, TIMED = args.repeats, args.timed
+    _run(1, 12)  # compile / load the numba cache outside the timings
+    _run(2, 12)
+    peers = _peers()
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from peers import stamp
+
+    rvo2 = f", rvo2 from {os.path.dirname(peers['rvo2'].__file__)}" if peers["rvo2"] is not None else ""
+    print(f"# python benchmarks/orca.py --repeats {REPEATS} --timed {TIMED}  ({stamp()}{rvo2})")
+    print("ORCA step, one core. Anchor: RVO2 -O3 doStep from Python, reference README (+-30%, another day); "
+          "pyrvo (RVO2 2.0.3 float32) and rvo2 (-O3) in this run.")
+    miss = 'not installed (pip install "crowdzoo[bench]")'
+    hdr = (f"{'B x N':>10} {'us/step':>9} {'us/agent-step':>14} {'RVO2 -O3 anchor':>16} {'anchor/ours':>12} "
+           f"{'pyrvo us/ag':>12} {'pyrvo/ours':>11} {'rvo2 -O3 us/ag':>15} {'rvo2/ours':>10}")
+    print(hdr)
+    for n_env, n in ((1, 10), (1, 50), (1, 200), (1, 1000), (64, 20)):
+        r = interleaved_us(n_env, n, peers)
+        agents = n_env * n
+        ours = r["crowdzoo"] / agents
+        if n_env == 1:
+            lo, hi = ANCHOR[n]
+            anc, ar = f"{lo:.2f} - {hi:.2f}", f"{lo / ours:.1f} - {hi / ours:.1f}x"
+        else:
+            anc = ar = "-"
+        cols = []
+        for k in ("pyrvo", "rvo2"):
+            if r.get(k) is None:
+                cols += ["-" if k == "rvo2" else miss, "-"]
+            else:
+                cols += [f"{r[k] / agents:.3f}", f"{r[k] / r['crowdzoo']:.2f}x"]
+        label = f"{n_env} x {n}" if n_env > 1 else str(n)
+        print(f"{label:>10} {r['crowdzoo']:>9.1f} {ours:>14.3f} {anc:>16} {ar:>12} {cols[0]:>12} {cols[1]:>11} "
+              f"{cols[2]:>15} {cols[3]:>10}", flush=True)
+    if peers["rvo2"] is None:
+        print("rvo2 (Python-RVO2 built at -O3): not importable here (not on PyPI; build it from "
+              "sybrenstuvel/Python-RVO2 to add the column); the anchor column is its figure from another day.")
+    print()
+    print("Batched: B envs of N agents in one crowdzoo call (each env computed on its own, bit-identical to B calls).")
+    print(f"{'B x N':>9} {'us/call':>10} {'us/agent-step':>14}")
+    for n_env, n in ((64, 20), (256, 20), (16, 200)):
+        us = per_step_us(n_env, n)
+        print(f"{f'{n_env} x {n}':>9} {us:>10.1f} {us / (n_env * n):>14.3f}")
+
+
 def per_step_us(n_env: int, n: int) -> float:
     """Median over steps of each step's fastest repeat, in microseconds per call."""
     runs = [_run(n_env, n) for _ in range(REPEATS)]
     minima = [min(r[k] for r in runs) for k in range(TIMED)]
     return statistics.median(minima) / 1e3
-
-
-def main() -> None:
-    _run(1, 12)  # compile / load the numba cache outside the timings
-    _run(2, 12)
-    print("ORCA step, single env (one core). Anchor: RVO2 -O3 doStep from Python, reference README (+-30%).")
-    print(f"{'N':>6} {'us/step':>10} {'us/agent-step':>14} {'RVO2 -O3 us/agent-step':>24} {'RVO2 / ours':>12}")
-    for n in (10, 50, 200, 1000):
-        us = per_step_us(1, n)
-        lo, hi = ANCHOR[n]
-        ours = us / n
-        print(f"{n:>6} {us:>10.1f} {ours:>14.3f} {f'{lo:.2f} - {hi:.2f}':>24} "
-              f"{f'{lo / ours:.1f} - {hi / ours:.1f}x':>12}")
-    print()
-    print("Batched: B envs of N agents in one call (each env computed on its own, bit-identical to B calls).")
-    print(f"{'B x N':>9} {'us/call':>10} {'us/agent-step':>14}")
-    for n_env, n in ((64, 20), (256, 20), (16, 200)):
-        us = per_step_us(n_env, n)
-        print(f"{f'{n_env} x {n}':>9} {us:>10.1f} {us / (n_env * n):>14.3f}")
 
 
 if __name__ == "__main__":
