@@ -126,8 +126,13 @@ class OrcaHumans:
         changing anything 1 for a non-finite action, 2 for a non-finite pedestrian action that applies."""
         has_override = override is not None and pref_override is not None
         if has_override:
+            B, N = world.num_envs, world.N
             pref_override = np.ascontiguousarray(pref_override, dtype=np.float64)
             override = np.ascontiguousarray(override, dtype=np.bool_)
+            if pref_override.shape != (B, N, 2):
+                raise ValueError(f"human_pref must have shape ({B}, {N}, 2), got {pref_override.shape}")
+            if override.shape != (B, N):
+                raise ValueError(f"human_override must have shape ({B}, {N}), got {override.shape}")
         else:
             pref_override, override = _NO_PREF, _NO_OVERRIDE
         return _fused_step(

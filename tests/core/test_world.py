@@ -244,3 +244,59 @@ def test_acceleration_limit_config_is_validated():
     assert not RobotConfig().accel_limited and RobotConfig(max_yaw_accel=1.0).accel_limited
     r = RobotConfig(max_accel=0.5, max_yaw_accel=3.0)
     assert RobotConfig.from_dict(r.to_dict()) == r
+
+
+class _UnfusedWorld(World):
+    """The same world stepped by its parts (a `_move_robot` override turns the one-call ORCA step off)."""
+
+    def _move_robot(self, control, new_human_pos, new_human_active):
+        return World._move_robot(self, control, new_human_pos, new_human_active)
+
+
+@pytest.mark.parametrize("robot_present", [True, False])
+@pytest.mark.parametrize("accel", [None, (0.5, 1.0), (0.5, None)])
+def test_fused_orca_step_equals_the_parts_bit_for_bit(robot_present, accel):
+    """World.step's one-call ORCA path gives exactly the unfused path's state and events, with pedestrian
+    overrides, acceleration limits, −0.0 commands at the limits and the robot-free crowd."""
+    import dataclasses
+
+    cfg = DEFAULT if accel is None else dataclasses.replace(
+        DEFAULT, robot=dataclasses.replace(DEFAULT.robot, max_accel=accel[0], max_yaw_accel=accel[1]))
+    eps = [SyntheticEpisodes("test")[i] for i in range(3)]
+    worlds = [cls(3, make_behaviour("orca", cfg), cfg, robot_present=robot_present)
+              for cls in (World, _UnfusedWorld)]
+    assert worlds[0]._fused_step() is not None and worlds[1]._fused_step() is None
+    for w in worlds:
+        w.reset(eps)
+    rng = np.random.default_rng(0)
+    for k in range(120):
+        a = rng.uniform([-0.5, -4.0], [1.5, 4.0], (3, 2))
+        if k % 5 == 0:
+            a[:, 0] = -0.0
+        pref = rng.normal(size=(3, worlds[0].N, 2)) if k % 3 == 0 else None
+        override = rng.random((3, worlds[0].N)) < 0.3 if k % 3 == 0 else None
+        evs = [w.step(a, pref, override) for w in worlds]
+        for f in ("collision", "goal", "timeout", "min_distance", "progress", "path_length", "active"):
+            assert getattr(evs[0], f).tobytes() == getattr(evs[1], f).tobytes(), f
+        for f in ("robot_pose", "robot_control", "human_pos", "human_vel", "human_active", "t", "done"):
+            assert getattr(worlds[0], f).tobytes() == getattr(worlds[1], f).tobytes(), f
+        assert all(o0.tobytes() == o1.tobytes() for o0, o1 in zip(worlds[0].observe(), worlds[1].observe()))
+
+
+def test_fused_step_rejects_bad_input_before_changing_anything():
+    w = World(2, make_behaviour("orca"))
+    w.reset([SyntheticEpisodes("test")[i] for i in range(2)])
+    before = (w.robot_pose.copy(), w.human_pos.copy(), w.t.copy())
+    N = w.N
+    bad = [
+        ((np.array([[0.0, 0.0], [np.nan, 0.0]]),), "robot_action holds NaN or inf"),
+        ((np.zeros((2, 2)), np.full((2, N, 2), np.inf), w.human_active.copy()), "human_pref holds NaN or inf"),
+        ((np.zeros((2, 2)), np.zeros((2, N)), np.ones((2, N), bool)), "human_pref must have shape"),
+        ((np.zeros((2, 2)), np.zeros((2, N, 2)), np.ones(N, bool)), "human_override must have shape"),
+    ]
+    for args, msg in bad:
+        with pytest.raises(ValueError, match=msg):
+            w.step(*args)
+    assert all(np.array_equal(x, y) for x, y in zip(before, (w.robot_pose, w.human_pos, w.t)))
+    # a NaN preferred velocity that no override selects is ignored, as before
+    w.step(np.zeros((2, 2)), np.full((2, N, 2), np.nan), np.zeros((2, N), bool))
