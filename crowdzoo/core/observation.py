@@ -179,3 +179,26 @@ def _observe_kernel(pose, control, goal, hpos, hvel, active, r2, out, index):
             out[b, base + 3] = -s * vx + c * vy
             out[b, ROBOT_DIM + HUMAN_DIM * K + k] = 1.0
             index[b, k] = n
+
+
+@njit(cache=True)
+def human_observation_rows(hpos, hvel, hgoal, hactive, robot_xy, robot_vel, slots, out):
+    """Pedestrian agents' observations (the PettingZoo env's layout, world frame) of pedestrians `slots` (M,)
+    of one env, into out (M, 11) float32: own position, velocity, destination, the robot's position relative to
+    it, the robot's velocity `robot_vel` (2,), and 1.0 when in the scene. Each value is the float64 result cast
+    to float32, as NumPy's assignment does."""
+    for m in range(slots.shape[0]):
+        k = slots[m]
+        px = hpos[k, 0]
+        py = hpos[k, 1]
+        out[m, 0] = px
+        out[m, 1] = py
+        out[m, 2] = hvel[k, 0]
+        out[m, 3] = hvel[k, 1]
+        out[m, 4] = hgoal[k, 0]
+        out[m, 5] = hgoal[k, 1]
+        out[m, 6] = robot_xy[0] - px
+        out[m, 7] = robot_xy[1] - py
+        out[m, 8] = robot_vel[0]
+        out[m, 9] = robot_vel[1]
+        out[m, 10] = 1.0 if hactive[k] else 0.0

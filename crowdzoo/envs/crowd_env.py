@@ -9,7 +9,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
-from crowdzoo.core.observation import HUMAN_DIM, ROBOT_DIM, observation_dim
+from crowdzoo.core.observation import HUMAN_DIM, ROBOT_DIM, human_observation_rows, observation_dim
 from crowdzoo.envs.options import EnvOptions
 from crowdzoo.envs.portable import portable_world
 
@@ -406,16 +406,11 @@ class CrowdParallelEnv(ParallelEnv):
         """Observations of pedestrians `ks` (M,) (slots of this episode's crowd) in the current state. Shape:
         (M, 11), float32."""
         w = self.world
-        n = self.episode.num_humans
-        pos = w.human_pos[0, :n]
-        h = np.empty((n, HUMAN_OBS_DIM), np.float32)  # every pedestrian of the episode, by slices; then pick ks
-        h[:, 0:2] = pos
-        h[:, 2:4] = w.human_vel[0, :n]
-        h[:, 4:6] = w.human_goal[0, :n]
-        h[:, 6:8] = w.robot_pose[0, :2] - pos
-        h[:, 8:10] = w.robot_velocity()[0]
-        h[:, 10] = w.human_active[0, :n]
-        return h[ks]
+        ks = np.ascontiguousarray(ks, dtype=np.int64)
+        h = np.empty((len(ks), HUMAN_OBS_DIM), np.float32)
+        human_observation_rows(w.human_pos[0], w.human_vel[0], w.human_goal[0], w.human_active[0],
+                               w.robot_pose[0], w.robot_velocity()[0], ks, h)
+        return h
 
     def _observations(self, human_slots: np.ndarray) -> dict[str, np.ndarray]:
         """The robot's and the pedestrians' of `human_slots` observations, keyed robot first, then in slot order
