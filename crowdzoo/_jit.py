@@ -15,6 +15,7 @@ _KERNELS = (
     ("crowdzoo.core.observation", "_observe_kernel"),
     ("crowdzoo.humans.orca", "_orca_batch"),
     ("crowdzoo.control.mpc", "_solve_kernel"),
+    ("crowdzoo.humans.reactive", "_fused_step"),
 )
 """(module, dispatcher) pairs whose cache stands for the rest."""
 
