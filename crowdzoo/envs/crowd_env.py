@@ -11,7 +11,6 @@ from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
 from crowdzoo.core.observation import HUMAN_DIM, ROBOT_DIM, human_observation_rows, observation_dim
 from crowdzoo.envs.options import EnvOptions
-from crowdzoo.envs.portable import portable_world
 
 ROBOT = "robot_0"
 HUMAN_OBS_DIM = 11
@@ -452,7 +451,6 @@ class CrowdParallelEnv(ParallelEnv):
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        state["world"] = portable_world(self.world)
         state["_fig"] = None  # a window does not travel
         state.pop("_img", None)
         return state

@@ -10,7 +10,6 @@ from gymnasium.vector.utils import batch_space
 
 from crowdzoo.envs.crowd_env import navigation_reward, robot_action_space, robot_observation_space
 from crowdzoo.envs.options import EnvOptions
-from crowdzoo.envs.portable import portable_world
 
 AUTORESET_MODES = (AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP)
 """The autoreset modes `CrowdVectorEnv` offers (SAME_STEP, the default, and NEXT_STEP)."""
@@ -228,9 +227,4 @@ class CrowdVectorEnv(VectorEnv):
                         path_length=events.path_length, min_distance=min_d)
         info.update(episode_path_length=self._path_total.copy(), episode_min_distance=self._min_total.copy())
         return info
-
-    def __getstate__(self) -> dict:
-        state = self.__dict__.copy()
-        state["world"] = portable_world(self.world)
-        return state
 

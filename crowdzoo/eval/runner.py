@@ -5,7 +5,7 @@ Every env is computed independently, so the records do not depend on B (given a 
 equals its per-row output, as all crowdzoo policies are written to guarantee).
 
 This is crowdzoo's one episode loop: ``crowdzoo eval`` and its ``--video``, ``crowdzoo render``, ``crowdzoo
-figure``, the trainers' held-out curves and both backends run through `evaluate`. What they keep beyond the
+figure``, the trainers' validation curves and both backends run through `evaluate`. What they keep beyond the
 records comes from recorders (`crowdzoo.eval.recorders`): objects the loop shows each env's state after its
 reset and after every step::
 

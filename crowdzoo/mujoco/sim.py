@@ -161,7 +161,17 @@ class MujocoCrowdSim:
         self._renderers: dict[tuple[int, int], object] = {}
         self._is_reset = False
 
+    def __getstate__(self) -> dict:
+        """Pickle without the `mujoco` module and the GL renderers (neither pickles); MjModel and MjData do."""
+        return {k: v for k, v in self.__dict__.items() if k not in ("_mj", "_renderers")}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._mj = import_mujoco()
+        self._renderers = {}  # made again on the next render
+
     # ------------------------------------------------------------------------------------------ validation
+
     def _check_humans(self, name_pos: str, pos, name_act: str, active) -> tuple[np.ndarray, np.ndarray]:
         N = self.num_humans
         pos = np.asarray(pos, dtype=np.float64)
