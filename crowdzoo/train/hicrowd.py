@@ -70,8 +70,9 @@ class HiCrowdTrainOptions:
     """Envs stepped together; default 4 (SAC) or 16 (PPO)."""
     out: str | None = None
     """The run folder; default runs/hicrowd/<dataset>_<setting>_<YYYYmmdd-HHMMSS> (`scaffold.run_folder`)."""
-    eval_episodes: int = 50
-    """Validation episodes per curve point, evenly spaced in the val split (`crowdzoo.train.common.evenly_spaced`)."""
+    eval_episodes: int = 100
+    """Validation episodes per curve point, evenly spaced in the val split (`crowdzoo.train.common.evenly_spaced`);
+    100 of the 476-500 val episodes tell a 0.99 point from a 0.95 one, at about 3 s a point."""
     eval_points: int = 10
     """Curve points after the start (every transitions / eval_points, and at the end)."""
     data_dir: str | None = None
