@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from crowdzoo.core.geometry import as_polygons
+
 
 @dataclass(frozen=True, eq=False)
 class Episode:
@@ -33,6 +35,9 @@ class Episode:
         human_goals: Each pedestrian's destination (its last recorded position). Shape: (N, 2), m.
         human_pref_speed: Each pedestrian's preferred walking speed (mean recorded speed). Shape: (N,), m/s.
         start_frame: For recorded data, the source frame id at step 0 (0 for synthetic).
+        obstacles: The static map in RVO2's ``addObstacle`` convention (`crowdzoo.core.geometry.as_polygons`):
+            a tuple of (M, 2) m vertex arrays, counterclockwise polygons solid inside, 2 vertices a wall segment.
+            Empty (the default) for open spaces: the synthetic flows and ETH-UCY.
 
     T covers the whole time limit: ``T >= round(time_limit / dt) + 1``. A pedestrian is active on one contiguous
     run of steps (it enters once and leaves once).
@@ -53,8 +58,17 @@ class Episode:
     human_goals: np.ndarray
     human_pref_speed: np.ndarray
     start_frame: int = 0
+    obstacles: tuple[np.ndarray, ...] = ()
 
     def __post_init__(self) -> None:
+        if self.obstacles is not None and len(self.obstacles):
+            try:
+                polygons = as_polygons(self.obstacles)
+            except ValueError as err:
+                raise ValueError(f"episode {self.name!r}: obstacles: {err}") from None
+            object.__setattr__(self, "obstacles", polygons)
+        else:
+            object.__setattr__(self, "obstacles", ())
         # An episode is checked where it is made: shapes, finiteness and the time grid (see `validate`).
         self.validate()
 
