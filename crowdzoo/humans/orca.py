@@ -57,10 +57,10 @@ import numbers
 import numpy as np
 from numba import njit
 
+from crowdzoo.humans.obstacles import RVO_EPSILON, ObstacleArrays, build_obstacles
+
 __all__ = ["RVO_EPSILON", "orca_neighbors", "orca_step", "pref_velocity_towards"]
 
-RVO_EPSILON = 1e-5
-"""RVO2's tolerance (``RVO_EPSILON``) below which two constraint lines count as parallel in the LPs."""
 
 _AGENTS_PER_CELL = 2.0  # target occupancy of a neighbour-grid cell; affects speed only, never the result
 _BRUTE_FORCE_MAX = 64  # crowds up to this size skip the grid (one cell); affects speed only
@@ -154,9 +154,10 @@ def _lp2(lines, n_lines, radius, opt_x, opt_y, direction_opt):
 
 
 @njit(cache=True, fastmath=False)
-def _lp3(lines, n_lines, begin_line, radius, res_x, res_y, proj):
-    """Three-dimensional LP (agents only, no obstacle lines): minimise the largest violation of lines
-    ``begin_line..n_lines-1``, starting from the LP2 result. ``proj`` is scratch space, >= n_lines rows."""
+def _lp3(lines, n_lines, n_obst, begin_line, radius, res_x, res_y, proj):
+    """Three-dimensional LP: minimise the largest violation of the agent lines ``begin_line..n_lines-1`` while
+    the first ``n_obst`` lines (obstacles) stay hard constraints, starting from the LP2 result.
+    ``proj`` is scratch space, >= n_lines rows."""
     distance = 0.0
     for i in range(begin_line, n_lines):
         pix = lines[i, 0]
@@ -165,8 +166,13 @@ def _lp3(lines, n_lines, begin_line, radius, res_x, res_y, proj):
         diy = lines[i, 3]
         if dix * (piy - res_y) - diy * (pix - res_x) > distance:
             # The result does not satisfy line i (by more than the current worst violation).
-            n_proj = 0
-            for j in range(i):
+            for j in range(n_obst):
+                proj[j, 0] = lines[j, 0]
+                proj[j, 1] = lines[j, 1]
+                proj[j, 2] = lines[j, 2]
+                proj[j, 3] = lines[j, 3]
+            n_proj = n_obst
+            for j in range(n_obst, i):
                 pjx = lines[j, 0]
                 pjy = lines[j, 1]
                 djx = lines[j, 2]
@@ -438,11 +444,282 @@ def _unit(x, y, length_sq):
     return xs / ls, ys / ls, m * ls
 
 
+# ----------------------------------------------------------------------------------------------------------
+# Static obstacles (RVO2 KdTree::queryObstacleTreeRecursive, Agent::insertObstacleNeighbor and the obstacle part
+# of Agent::computeNewVelocity). The map's arrays are one environment's rows of an ObstacleArrays
+# (crowdzoo.humans.obstacles): point/direction (V, 2), next/prev/node_* (V,), convex (V,).
+# ----------------------------------------------------------------------------------------------------------
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _insert_obstacle(o_point, o_next, o1, px, py, range_sq, nb_idx, nb_dsq, n_found):
+    """Offers edge ``o1`` to the agent at (px, py): kept, in ascending squared distance to the edge (stable),
+    when that distance is below ``range_sq``. Returns the new count."""
+    o2 = o_next[o1]
+    ax = o_point[o1, 0]
+    ay = o_point[o1, 1]
+    ex = o_point[o2, 0] - ax
+    ey = o_point[o2, 1] - ay
+    r = ((px - ax) * ex + (py - ay) * ey) / (ex * ex + ey * ey)
+    if r < 0.0:
+        qx = px - ax
+        qy = py - ay
+    elif r > 1.0:
+        qx = px - o_point[o2, 0]
+        qy = py - o_point[o2, 1]
+    else:
+        qx = px - (ax + r * ex)
+        qy = py - (ay + r * ey)
+    dsq = qx * qx + qy * qy
+    if dsq < range_sq:
+        k = n_found
+        while k != 0 and dsq < nb_dsq[k - 1]:
+            nb_dsq[k] = nb_dsq[k - 1]
+            nb_idx[k] = nb_idx[k - 1]
+            k -= 1
+        nb_dsq[k] = dsq
+        nb_idx[k] = o1
+        n_found += 1
+    return n_found
+
+
+@njit(cache=True, fastmath=False)
+def _obstacle_neighbors(o_point, o_next, node_obst, node_left, node_right, px, py, range_sq, nb_idx, nb_dsq,
+                        stack_node, stack_val, stack_seen):
+    """The edges within ``range_sq`` of the agent at (px, py) whose outer (right-hand) side it is on, sorted by
+    squared distance, in RVO2's k-d tree traversal order among equal distances. Fills nb_idx/nb_dsq (>= V) and
+    returns the count. stack_node/stack_val/stack_seen: scratch, >= V + 1 entries (the recursion as an explicit
+    stack; a node's second child replaces its frame)."""
+    n_found = 0
+    sp = 0
+    stack_node[0] = 0
+    stack_seen[0] = False  # False: the node's first visit; True: its agentLeftOfLine is in stack_val
+    while sp >= 0:
+        node = stack_node[sp]
+        if node < 0:
+            sp -= 1
+            continue
+        o1 = node_obst[node]
+        o2 = o_next[o1]
+        if not stack_seen[sp]:
+            ax = o_point[o1, 0]
+            ay = o_point[o1, 1]
+            left_of = (ax - px) * (o_point[o2, 1] - ay) - (ay - py) * (o_point[o2, 0] - ax)
+            stack_val[sp] = left_of
+            stack_seen[sp] = True
+            sp += 1
+            stack_node[sp] = node_left[node] if left_of >= 0.0 else node_right[node]
+            stack_seen[sp] = False
+            continue
+        left_of = stack_val[sp]
+        ex = o_point[o2, 0] - o_point[o1, 0]
+        ey = o_point[o2, 1] - o_point[o1, 1]
+        if left_of * left_of / (ex * ex + ey * ey) < range_sq:
+            if left_of < 0.0:
+                # The agent is on the right (outer) side of this edge.
+                n_found = _insert_obstacle(o_point, o_next, o1, px, py, range_sq, nb_idx, nb_dsq, n_found)
+            # The other side of the line.
+            stack_node[sp] = node_right[node] if left_of >= 0.0 else node_left[node]
+            stack_seen[sp] = False
+        else:
+            sp -= 1
+    return n_found
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _add_line(lines, n, px, py, dx, dy):
+    lines[n, 0] = px
+    lines[n, 1] = py
+    lines[n, 2] = dx
+    lines[n, 3] = dy
+    return n + 1
+
+
+@njit(cache=True, fastmath=False)
+def _obstacle_lines(o_point, o_dir, o_next, o_prev, o_convex, nb_idx, n_nb, px, py, vx, vy, r, inv_tho, lines):
+    """The obstacle ORCA lines of the agent at (px, py) with velocity (vx, vy) and radius r (paper Sec. 4, as
+    RVO2 builds them): one per neighbouring edge, nearest first, unless earlier lines already cover the edge's
+    velocity obstacle (truncated at time 1 / inv_tho) or the velocity projects on a leg that belongs to a
+    neighbouring edge. Writes lines[0..] and returns their count. Obstacles take full responsibility (no 1/2)."""
+    n_lines = 0
+    radius_sq = r * r
+    r_inv = r * inv_tho
+    for k in range(n_nb):
+        o1 = nb_idx[k]
+        o2 = o_next[o1]
+        rp1x = o_point[o1, 0] - px
+        rp1y = o_point[o1, 1] - py
+        rp2x = o_point[o2, 0] - px
+        rp2y = o_point[o2, 1] - py
+        # Already covered by earlier obstacle lines?
+        covered = False
+        for j in range(n_lines):
+            lpx = lines[j, 0]
+            lpy = lines[j, 1]
+            ldx = lines[j, 2]
+            ldy = lines[j, 3]
+            ax = inv_tho * rp1x - lpx
+            ay = inv_tho * rp1y - lpy
+            bx = inv_tho * rp2x - lpx
+            by = inv_tho * rp2y - lpy
+            if (ax * ldy - ay * ldx) - inv_tho * r >= -RVO_EPSILON and (
+                    bx * ldy - by * ldx) - inv_tho * r >= -RVO_EPSILON:
+                covered = True
+                break
+        if covered:
+            continue
+        dist_sq1 = rp1x * rp1x + rp1y * rp1y
+        dist_sq2 = rp2x * rp2x + rp2y * rp2y
+        ovx = o_point[o2, 0] - o_point[o1, 0]
+        ovy = o_point[o2, 1] - o_point[o1, 1]
+        s = (-rp1x * ovx + -rp1y * ovy) / (ovx * ovx + ovy * ovy)
+        ex = -rp1x - s * ovx
+        ey = -rp1y - s * ovy
+        dist_sq_line = ex * ex + ey * ey
+        if s < 0.0 and dist_sq1 <= radius_sq:
+            # Collision with the left vertex; ignored if non-convex.
+            if o_convex[o1]:
+                ux, uy, _ = _unit(-rp1y, rp1x, rp1y * rp1y + rp1x * rp1x)
+                n_lines = _add_line(lines, n_lines, 0.0, 0.0, ux, uy)
+            continue
+        if s > 1.0 and dist_sq2 <= radius_sq:
+            # Collision with the right vertex; ignored if non-convex or if the next edge takes care of it.
+            if o_convex[o2] and rp2x * o_dir[o2, 1] - rp2y * o_dir[o2, 0] >= 0.0:
+                ux, uy, _ = _unit(-rp2y, rp2x, rp2y * rp2y + rp2x * rp2x)
+                n_lines = _add_line(lines, n_lines, 0.0, 0.0, ux, uy)
+            continue
+        if s >= 0.0 and s <= 1.0 and dist_sq_line <= radius_sq:
+            # Collision with the edge itself.
+            n_lines = _add_line(lines, n_lines, 0.0, 0.0, -o_dir[o1, 0], -o_dir[o1, 1])
+            continue
+        # No collision: the legs. Viewed obliquely, both come from one vertex; a non-convex vertex's leg
+        # extends the cut-off line.
+        if s < 0.0 and dist_sq_line <= radius_sq:
+            if not o_convex[o1]:
+                continue
+            o2 = o1
+            leg1 = math.sqrt(dist_sq1 - radius_sq)
+            inv = 1.0 / dist_sq1
+            llx = (rp1x * leg1 - rp1y * r) * inv
+            lly = (rp1x * r + rp1y * leg1) * inv
+            rlx = (rp1x * leg1 + rp1y * r) * inv
+            rly = (-rp1x * r + rp1y * leg1) * inv
+        elif s > 1.0 and dist_sq_line <= radius_sq:
+            if not o_convex[o2]:
+                continue
+            o1 = o2
+            leg2 = math.sqrt(dist_sq2 - radius_sq)
+            inv = 1.0 / dist_sq2
+            llx = (rp2x * leg2 - rp2y * r) * inv
+            lly = (rp2x * r + rp2y * leg2) * inv
+            rlx = (rp2x * leg2 + rp2y * r) * inv
+            rly = (-rp2x * r + rp2y * leg2) * inv
+        else:
+            if o_convex[o1]:
+                leg1 = math.sqrt(dist_sq1 - radius_sq)
+                inv = 1.0 / dist_sq1
+                llx = (rp1x * leg1 - rp1y * r) * inv
+                lly = (rp1x * r + rp1y * leg1) * inv
+            else:
+                llx = -o_dir[o1, 0]
+                lly = -o_dir[o1, 1]
+            if o_convex[o2]:
+                leg2 = math.sqrt(dist_sq2 - radius_sq)
+                inv = 1.0 / dist_sq2
+                rlx = (rp2x * leg2 + rp2y * r) * inv
+                rly = (-rp2x * r + rp2y * leg2) * inv
+            else:
+                rlx = o_dir[o1, 0]
+                rly = o_dir[o1, 1]
+        # A convex vertex's leg never points into the neighbouring edge: take that edge's cut-off line instead
+        # (a "foreign" leg: a velocity projected on it adds no line).
+        left_nb = o_prev[o1]
+        left_foreign = False
+        right_foreign = False
+        nlx = -o_dir[left_nb, 0]
+        nly = -o_dir[left_nb, 1]
+        if o_convex[o1] and llx * nly - lly * nlx >= 0.0:
+            llx = nlx
+            lly = nly
+            left_foreign = True
+        if o_convex[o2] and rlx * o_dir[o2, 1] - rly * o_dir[o2, 0] <= 0.0:
+            rlx = o_dir[o2, 0]
+            rly = o_dir[o2, 1]
+            right_foreign = True
+        # Cut-off centres.
+        lcx = inv_tho * (o_point[o1, 0] - px)
+        lcy = inv_tho * (o_point[o1, 1] - py)
+        rcx = inv_tho * (o_point[o2, 0] - px)
+        rcy = inv_tho * (o_point[o2, 1] - py)
+        cvx = rcx - lcx
+        cvy = rcy - lcy
+        same = o1 == o2
+        wlx = vx - lcx
+        wly = vy - lcy
+        t = 0.5 if same else (wlx * cvx + wly * cvy) / (cvx * cvx + cvy * cvy)
+        t_left = wlx * llx + wly * lly
+        wrx = vx - rcx
+        wry = vy - rcy
+        t_right = wrx * rlx + wry * rly
+        if (t < 0.0 and t_left < 0.0) or (same and t_left < 0.0 and t_right < 0.0):
+            # Project on the left cut-off circle.
+            uwx, uwy, _ = _unit(wlx, wly, wlx * wlx + wly * wly)
+            n_lines = _add_line(lines, n_lines, lcx + r_inv * uwx, lcy + r_inv * uwy, uwy, -uwx)
+            continue
+        if t > 1.0 and t_right < 0.0:
+            # Project on the right cut-off circle.
+            uwx, uwy, _ = _unit(wrx, wry, wrx * wrx + wry * wry)
+            n_lines = _add_line(lines, n_lines, rcx + r_inv * uwx, rcy + r_inv * uwy, uwy, -uwx)
+            continue
+        # Project on the left leg, the right leg or the cut-off line, whichever is closest to the velocity.
+        if t < 0.0 or t > 1.0 or same:
+            dsq_cutoff = math.inf
+        else:
+            qx = vx - (lcx + t * cvx)
+            qy = vy - (lcy + t * cvy)
+            dsq_cutoff = qx * qx + qy * qy
+        if t_left < 0.0:
+            dsq_left = math.inf
+        else:
+            qx = vx - (lcx + t_left * llx)
+            qy = vy - (lcy + t_left * lly)
+            dsq_left = qx * qx + qy * qy
+        if t_right < 0.0:
+            dsq_right = math.inf
+        else:
+            qx = vx - (rcx + t_right * rlx)
+            qy = vy - (rcy + t_right * rly)
+            dsq_right = qx * qx + qy * qy
+        if dsq_cutoff <= dsq_left and dsq_cutoff <= dsq_right:
+            # The cut-off line.
+            dx = -o_dir[o1, 0]
+            dy = -o_dir[o1, 1]
+            n_lines = _add_line(lines, n_lines, lcx + r_inv * -dy, lcy + r_inv * dx, dx, dy)
+            continue
+        if dsq_left <= dsq_right:
+            # The left leg.
+            if left_foreign:
+                continue
+            n_lines = _add_line(lines, n_lines, lcx + r_inv * -lly, lcy + r_inv * llx, llx, lly)
+            continue
+        # The right leg.
+        if right_foreign:
+            continue
+        dx = -rlx
+        dy = -rly
+        n_lines = _add_line(lines, n_lines, rcx + r_inv * -dy, rcy + r_inv * dx, dx, dy)
+    return n_lines
+
+
 @njit(cache=True, fastmath=False)
 def _orca_env(pos, vel, pref, radius, radius_val, max_speed, speed_val, present, has_mask, dt, range_sq, k_max,
-              time_horizon, out, cell_of, cell_start, cell_agents, cell_xy, nb_idx, nb_dsq, nb_count, lines, proj):
+              time_horizon, out, cell_of, cell_start, cell_agents, cell_xy, nb_idx, nb_dsq, nb_count, lines, proj,
+              o_point, o_dir, o_next, o_prev, o_convex, node_obst, node_left, node_right, n_vert, time_horizon_obst,
+              ob_idx, ob_dsq, stack_node, stack_val, stack_seen):
     """One environment: pos/vel/pref/out (N, 2); radius and max_speed (N,), or empty to use the scalars
-    radius_val and speed_val; present (N,) (read only if has_mask)."""
+    radius_val and speed_val; present (N,) (read only if has_mask). The map: one environment's rows of an
+    ObstacleArrays (o_point (V, 2), ...) with ``n_vert`` vertices (0: no obstacles, the arrays are not read).
+    lines/proj: >= n_vert + k_max rows; ob_idx/ob_dsq/stack_*: >= n_vert + 1 entries."""
     n = pos.shape[0]
     _neighbor_lists(pos, present, has_mask, range_sq, k_max, cell_of, cell_start, cell_agents, cell_xy, nb_idx,
                     nb_dsq, nb_count)
@@ -450,6 +727,7 @@ def _orca_env(pos, vel, pref, radius, radius_val, max_speed, speed_val, present,
     per_agent_speed = max_speed.shape[0] != 0
     inv_time_horizon = 1.0 / time_horizon
     inv_time_step = 1.0 / dt
+    inv_time_horizon_obst = 1.0 / time_horizon_obst if n_vert > 0 else 0.0
     for i in range(n):
         if has_mask and not present[i]:
             out[i, 0] = 0.0
@@ -459,6 +737,15 @@ def _orca_env(pos, vel, pref, radius, radius_val, max_speed, speed_val, present,
         r_i = radius[i] if per_agent_radius else radius_val
         vx = vel[i, 0]
         vy = vel[i, 1]
+        speed = max_speed[i] if per_agent_speed else speed_val
+        n_ol = 0
+        if n_vert > 0:
+            # Obstacle lines first: edges within the distance the agent can cover in time_horizon_obst.
+            obst_range = time_horizon_obst * speed + r_i
+            n_ob = _obstacle_neighbors(o_point, o_next, node_obst, node_left, node_right, pos[i, 0], pos[i, 1],
+                                       obst_range * obst_range, ob_idx, ob_dsq, stack_node, stack_val, stack_seen)
+            n_ol = _obstacle_lines(o_point, o_dir, o_next, o_prev, o_convex, ob_idx, n_ob, pos[i, 0], pos[i, 1], vx,
+                                   vy, r_i, inv_time_horizon_obst, lines)
         for k in range(n_nb):
             j = nb_idx[i, k]
             r_j = radius[j] if per_agent_radius else radius_val
@@ -512,14 +799,15 @@ def _orca_env(pos, vel, pref, radius, radius_val, max_speed, speed_val, present,
                 s = combined_radius * inv_time_step - w_length
                 ux = s * uwx
                 uy = s * uwy
-            lines[k, 0] = vx + 0.5 * ux
-            lines[k, 1] = vy + 0.5 * uy
-            lines[k, 2] = dirx
-            lines[k, 3] = diry
-        speed = max_speed[i] if per_agent_speed else speed_val
-        fail, res_x, res_y = _lp2(lines, n_nb, speed, pref[i, 0], pref[i, 1], False)
-        if fail < n_nb:
-            res_x, res_y = _lp3(lines, n_nb, fail, speed, res_x, res_y, proj)
+            q = n_ol + k
+            lines[q, 0] = vx + 0.5 * ux
+            lines[q, 1] = vy + 0.5 * uy
+            lines[q, 2] = dirx
+            lines[q, 3] = diry
+        n_lines = n_ol + n_nb
+        fail, res_x, res_y = _lp2(lines, n_lines, speed, pref[i, 0], pref[i, 1], False)
+        if fail < n_lines:
+            res_x, res_y = _lp3(lines, n_lines, n_ol, fail, speed, res_x, res_y, proj)
         out[i, 0] = res_x
         out[i, 1] = res_y
 
@@ -580,11 +868,27 @@ def _orca_batch(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask, 
 def _orca_batch_unchecked(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask, has_mask, dt,
                           neighbor_dist, max_neighbors, time_horizon, out):
     """`_orca_batch` without the validation pass, for callers whose inputs were validated where they entered
-    (the world's fused step: its state is checked at reset, the actions at the public step)."""
+    (the world's fused step: its state is checked at reset, the actions at the public step). No obstacles."""
+    _orca_batch_obst_unchecked(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask, has_mask, dt,
+                               neighbor_dist, max_neighbors, time_horizon, _NO_OBST_XY, _NO_OBST_XY, _NO_OBST_I,
+                               _NO_OBST_I, _NO_OBST_B, _NO_OBST_I, _NO_OBST_I, _NO_OBST_I, _NO_OBST_COUNT, 1.0, out)
+
+
+@njit(cache=True, fastmath=False)
+def _orca_batch_obst_unchecked(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask, has_mask, dt,
+                               neighbor_dist, max_neighbors, time_horizon, o_point, o_dir, o_next, o_prev, o_convex,
+                               node_obst, node_left, node_right, o_count, time_horizon_obst, out):
+    """The batched kernel entry with static obstacles, one map per environment or one shared map: the fields of
+    an ObstacleArrays (crowdzoo.humans.obstacles) with leading dimension B or 1, padded to V vertices, and
+    o_count (B or 1,) vertices per env (0: none there). time_horizon_obst (s) > 0 is read only where o_count > 0.
+    Inputs are not validated (see `_orca_batch`)."""
     n_env = pos.shape[0]
     n = pos.shape[1]
     k_max = min(max_neighbors, max(n - 1, 0))
     range_sq = neighbor_dist * neighbor_dist
+    v_max = 0
+    for c in range(o_count.shape[0]):
+        v_max = max(v_max, o_count[c])
     cell_of = np.empty(n, np.int64)
     cell_start = np.empty(_max_cells(n) + 1, np.int64)
     cell_agents = np.empty(n, np.int64)
@@ -592,15 +896,30 @@ def _orca_batch_unchecked(pos, vel, pref, radius, radius_val, max_speed, speed_v
     nb_idx = np.empty((n, max(k_max, 1)), np.int64)
     nb_dsq = np.empty((n, max(k_max, 1)), np.float64)
     nb_count = np.empty(n, np.int64)
-    lines = np.empty((max(k_max, 1), 4), np.float64)
-    proj = np.empty((max(k_max, 1), 4), np.float64)
+    lines = np.empty((max(k_max + v_max, 1), 4), np.float64)
+    proj = np.empty((max(k_max + v_max, 1), 4), np.float64)
+    ob_idx = np.empty(v_max + 1, np.int64)
+    ob_dsq = np.empty(v_max + 1, np.float64)
+    stack_node = np.empty(v_max + 1, np.int64)
+    stack_val = np.empty(v_max + 1, np.float64)
+    stack_seen = np.empty(v_max + 1, np.bool_)
+    shared_map = o_count.shape[0] == 1
     for b in range(n_env):
         rb = b if radius.shape[0] != 1 else 0
         sb = b if max_speed.shape[0] != 1 else 0
         mb = b if mask.shape[0] != 1 else 0
+        ob = 0 if shared_map else b
         _orca_env(pos[b], vel[b], pref[b], radius[rb], radius_val, max_speed[sb], speed_val, mask[mb], has_mask,
                   dt, range_sq, k_max, time_horizon, out[b], cell_of, cell_start, cell_agents, cell_xy, nb_idx,
-                  nb_dsq, nb_count, lines, proj)
+                  nb_dsq, nb_count, lines, proj, o_point[ob], o_dir[ob], o_next[ob], o_prev[ob], o_convex[ob],
+                  node_obst[ob], node_left[ob], node_right[ob], o_count[ob], time_horizon_obst, ob_idx, ob_dsq,
+                  stack_node, stack_val, stack_seen)
+
+
+_NO_OBST_XY = np.zeros((1, 1, 2))  # the map arrays of "no obstacles" (count 0: never read)
+_NO_OBST_I = np.zeros((1, 1), np.int64)
+_NO_OBST_B = np.zeros((1, 1), np.bool_)
+_NO_OBST_COUNT = np.zeros(1, np.int64)
 
 
 @njit(cache=True, fastmath=False)
@@ -612,6 +931,25 @@ def _orca_kernel(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask,
     s3 = (pos.shape[0] if pos.ndim == 3 else 1, n, 2)
     return _orca_batch(pos.reshape(s3), vel.reshape(s3), pref.reshape(s3), radius, radius_val, max_speed,
                        speed_val, mask, has_mask, dt, neighbor_dist, max_neighbors, time_horizon, out.reshape(s3))
+
+
+@njit(cache=True, fastmath=False)
+def _orca_kernel_obst(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask, has_mask, dt, neighbor_dist,
+                      max_neighbors, time_horizon, o_point, o_dir, o_next, o_prev, o_convex, node_obst, node_left,
+                      node_right, o_count, time_horizon_obst, out):
+    """`_orca_kernel` with static obstacles (see `_orca_batch_obst_unchecked`); validates the agents first."""
+    n = pos.shape[pos.ndim - 2]
+    s3 = (pos.shape[0] if pos.ndim == 3 else 1, n, 2)
+    pos3 = pos.reshape(s3)
+    vel3 = vel.reshape(s3)
+    pref3 = pref.reshape(s3)
+    code = _first_bad(pos3, vel3, pref3, radius, max_speed, mask, has_mask)
+    if code != 0:
+        return code
+    _orca_batch_obst_unchecked(pos3, vel3, pref3, radius, radius_val, max_speed, speed_val, mask, has_mask, dt,
+                               neighbor_dist, max_neighbors, time_horizon, o_point, o_dir, o_next, o_prev, o_convex,
+                               node_obst, node_left, node_right, o_count, time_horizon_obst, out.reshape(s3))
+    return 0
 
 
 @njit(cache=True, fastmath=False)
@@ -719,8 +1057,30 @@ def _mask_array(mask, shape):
     return np.ascontiguousarray(arr).reshape(math.prod(shape[:-2]), shape[-2]), True
 
 
+_MAP_CACHE: dict = {}  # polygons' bytes -> ObstacleArrays, so that a map passed as polygons is built once
+_MAP_CACHE_SIZE = 32
+
+
+def _map_arrays(obstacles) -> ObstacleArrays:
+    """``obstacles`` as an ObstacleArrays: itself, or the polygons built (and cached by their vertices)."""
+    if isinstance(obstacles, ObstacleArrays):
+        return obstacles
+    try:
+        key = tuple((a.shape, a.tobytes()) for a in (np.asarray(p, dtype=np.float64) for p in obstacles))
+    except (TypeError, ValueError):
+        key = None  # unhashable or ragged: build_obstacles names the problem
+    if key is not None and key in _MAP_CACHE:
+        return _MAP_CACHE[key]
+    arrays = build_obstacles(obstacles)
+    if key is not None:
+        if len(_MAP_CACHE) >= _MAP_CACHE_SIZE:
+            _MAP_CACHE.pop(next(iter(_MAP_CACHE)))
+        _MAP_CACHE[key] = arrays
+    return arrays
+
+
 def orca_step(positions, velocities, pref_velocities, radius, max_speed, *, dt, neighbor_dist, max_neighbors,
-              time_horizon, mask=None):
+              time_horizon, mask=None, obstacles=None, time_horizon_obst=None):
     """One ORCA step (RVO2 ``doStep`` without the position update) for a batch of crowds.
 
     Args:
@@ -735,13 +1095,22 @@ def orca_step(positions, velocities, pref_velocities, radius, max_speed, *, dt, 
         time_horizon: ORCA time horizon tau (s), > 0.
         mask: Which agents are present. Shape: (..., N), bool; ``None`` means all. Absent agents are nobody's
             neighbour, their other inputs are ignored (they may be NaN) and their new velocity is 0.
+        obstacles: Static obstacles (RVO2 ``addObstacle`` + ``processObstacles``), either one map shared by every
+            environment, a sequence of polygons, each an (M, 2) vertex array in m (counterclockwise, solid
+            inside; two vertices: a wall segment), or an ``ObstacleArrays`` from
+            `crowdzoo.humans.obstacles.build_obstacles` (one map) or ``pack_obstacles`` (one map per
+            environment: B = prod(leading shape) rows). ``None``: no obstacles. Polygons are validated and
+            built once (cached by their vertices); pass prebuilt arrays to skip even the cache lookup.
+        time_horizon_obst: ORCA time horizon for obstacles (s), > 0; required when there are obstacles. An agent
+            considers the edges within ``time_horizon_obst * max_speed + radius`` of it.
 
     Returns:
         New velocities. Shape: (..., N, 2), m/s, float64. Integrate with ``positions + v * dt``.
 
     Raises:
-        ValueError: naming the argument, for wrong shapes, non-finite values, or negative (or zero, for ``dt``
-            and ``time_horizon``) parameters. Nothing is computed for bad input.
+        ValueError: naming the argument, for wrong shapes, non-finite values, or negative (or zero, for ``dt``,
+            ``time_horizon`` and ``time_horizon_obst``) parameters; for a bad polygon, naming its index and the
+            problem (see `crowdzoo.humans.obstacles.as_polygons`). Nothing is computed for bad input.
     """
     # Fast paths first (float64 arrays, Python floats and ints); the helpers handle, and reject, everything else.
     pos = positions if type(positions) is np.ndarray and positions.dtype is _F64 else _as_float_array(
@@ -778,6 +1147,9 @@ def orca_step(positions, velocities, pref_velocities, radius, max_speed, *, dt, 
     else:
         msk, has_mask = _mask_array(mask, shape)
     out = np.empty(shape)
+    if obstacles is not None:
+        return _orca_step_obst(pos, vel, pref, rad, rad_val, spd, spd_val, msk, has_mask, dt, neighbor_dist,
+                               max_neighbors, time_horizon, obstacles, time_horizon_obst, out)
     if len(shape) <= 3 and pos.flags.c_contiguous and vel.flags.c_contiguous and pref.flags.c_contiguous:
         code = _orca_kernel(pos, vel, pref, rad, rad_val, spd, spd_val, msk, has_mask, dt, neighbor_dist,
                             max_neighbors, time_horizon, out)
@@ -786,6 +1158,30 @@ def orca_step(positions, velocities, pref_velocities, radius, max_speed, *, dt, 
         code = _orca_kernel(np.ascontiguousarray(pos).reshape(kshape), np.ascontiguousarray(vel).reshape(kshape),
                             np.ascontiguousarray(pref).reshape(kshape), rad, rad_val, spd, spd_val, msk, has_mask,
                             dt, neighbor_dist, max_neighbors, time_horizon, out.reshape(kshape))
+    if code:
+        raise ValueError(_BAD_ARRAY[code])
+    return out
+
+
+def _orca_step_obst(pos, vel, pref, rad, rad_val, spd, spd_val, msk, has_mask, dt, neighbor_dist, max_neighbors,
+                    time_horizon, obstacles, time_horizon_obst, out):
+    """`orca_step` with obstacles, after the agent arguments were checked."""
+    shape = pos.shape
+    n_env = math.prod(shape[:-2])
+    m = _map_arrays(obstacles)
+    if m.num_envs not in (1, n_env):
+        raise ValueError(f"obstacles must hold one map or one per environment ({n_env}), got {m.num_envs}")
+    if int(m.count.max(initial=0)) > 0:
+        if time_horizon_obst is None:
+            raise ValueError("time_horizon_obst is required with obstacles (s, > 0)")
+        tho = _nonneg_float(time_horizon_obst, "time_horizon_obst", True)
+    else:
+        tho = 1.0 if time_horizon_obst is None else _nonneg_float(time_horizon_obst, "time_horizon_obst", True)
+    kshape = (n_env, shape[-2], 2)
+    code = _orca_kernel_obst(np.ascontiguousarray(pos).reshape(kshape), np.ascontiguousarray(vel).reshape(kshape),
+                             np.ascontiguousarray(pref).reshape(kshape), rad, rad_val, spd, spd_val, msk, has_mask,
+                             dt, neighbor_dist, max_neighbors, time_horizon, m.point, m.direction, m.next, m.prev,
+                             m.convex, m.node_obst, m.node_left, m.node_right, m.count, tho, out.reshape(kshape))
     if code:
         raise ValueError(_BAD_ARRAY[code])
     return out

@@ -1,0 +1,357 @@
+"""Static obstacles for ORCA (`crowdzoo.humans.orca`): RVO2's obstacle list and obstacle k-d tree as flat arrays.
+
+Reference: J. van den Berg, S. J. Guy, M. Lin, D. Manocha, "Reciprocal n-body collision avoidance", Robotics
+Research (ISRR 2009), Springer Tracts in Advanced Robotics 70, 2011, pp. 3-19 (Sec. 4, "Static obstacles"); and
+the RVO2 library 2.0 (UNC; Apache-2.0): ``RVOSimulator::addObstacle`` and ``KdTree::buildObstacleTree``, which
+this module reproduces in float64.
+
+A map is a sequence of polygons, each an (M, 2) array of vertices in m, given in RVO2's ``addObstacle`` order:
+a polygon of three or more vertices lists them **counterclockwise** and is solid inside; two vertices are a wall
+segment, impassable from both sides. The structure is built once per map, in Python (it is small and static),
+and then read by the compiled ORCA kernels:
+
+- **Obstacle list** (one entry per vertex, and so per directed edge from it to ``next``): ``point`` (V, 2) m,
+  unit ``direction`` (V, 2) towards ``next``, ``next`` and ``prev`` (V,) indices, ``convex`` (V,) bool (a wall's
+  two ends are convex). RVO2 stores the same fields in ``Obstacle`` objects linked by pointers.
+- **k-d tree** over the edges, as in ``KdTree::buildObstacleTreeRecursive``: each node takes the edge that splits
+  the rest most evenly (the smallest larger side, then the smallest smaller side; ``RVO_EPSILON`` slack), and an
+  edge that straddles the node's line is **split** in two at the crossing, which appends a vertex (convex, with
+  the split edge's direction) to the list. Nodes are ``node_obst`` (T,), ``node_left`` and ``node_right`` (T,)
+  (-1 for none), root 0, numbered in RVO2's allocation order; T equals V after splitting.
+
+The agent kernels query the tree per agent in RVO2's traversal order, which fixes the order of equally distant
+edges and with it the ORCA lines (`crowdzoo.humans.orca`).
+
+For a batch of environments with different maps, :func:`pack_obstacles` pads the per-env arrays to the largest
+map and adds a leading env dimension with a vertex count per env (0: no obstacles); the same
+:class:`ObstacleArrays` with one row serves a map shared by the whole batch.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = ["RVO_EPSILON", "ObstacleArrays", "as_polygons", "build_obstacles", "pack_obstacles"]
+
+RVO_EPSILON = 1e-5
+"""RVO2's tolerance (``RVO_EPSILON``): below it two constraint lines count as parallel in the LPs, an edge counts
+as on one side of a k-d tree split line, and an obstacle's velocity obstacle as already covered."""
+
+
+class ObstacleArrays(NamedTuple):
+    """RVO2's processed obstacles for B environments, padded to V vertices (see the module docstring).
+
+    Rows past ``count[b]`` are padding and never read.
+    """
+
+    point: np.ndarray
+    """Vertices after edge splitting. Shape: (B, V, 2), m, float64."""
+    direction: np.ndarray
+    """Unit direction of the edge from each vertex to its ``next``. Shape: (B, V, 2), float64."""
+    next: np.ndarray
+    """Next vertex of the polygon (counterclockwise). Shape: (B, V), int64."""
+    prev: np.ndarray
+    """Previous vertex of the polygon. Shape: (B, V), int64."""
+    convex: np.ndarray
+    """Whether the vertex is convex (RVO2 ``isConvex_``). Shape: (B, V), bool."""
+    node_obst: np.ndarray
+    """The edge (its first vertex) held by each k-d tree node; node 0 is the root. Shape: (B, V), int64."""
+    node_left: np.ndarray
+    """Left child of each node (the side left of its edge), -1 for none. Shape: (B, V), int64."""
+    node_right: np.ndarray
+    """Right child of each node, -1 for none. Shape: (B, V), int64."""
+    count: np.ndarray
+    """Vertices (= edges = tree nodes) per environment, 0 for no obstacles. Shape: (B,), int64."""
+
+    @property
+    def num_envs(self) -> int:
+        return self.count.shape[0]
+
+
+# ------------------------------------------------------------------------------------------------ validation
+
+
+def _cross(ax, ay, bx, by):
+    return ax * by - ay * bx
+
+
+def _self_intersection(v: np.ndarray) -> tuple[int, int] | None:
+    """The first pair of edges (i, j) of the closed polygon ``v`` (M >= 3) that touch or cross although they are
+    not neighbours, or neighbours that fold back onto each other; None if the polygon is simple."""
+    m = v.shape[0]
+    a = v
+    b = np.roll(v, -1, axis=0)
+    d = b - a
+    # Neighbouring edges (i, i+1) overlap only when they are collinear and point in opposite directions.
+    dn = np.roll(d, -1, axis=0)
+    fold = (_cross(d[:, 0], d[:, 1], dn[:, 0], dn[:, 1]) == 0.0) & ((d * dn).sum(axis=1) < 0.0)
+    if fold.any():
+        i = int(np.argmax(fold))
+        return i, (i + 1) % m
+    if m < 4:
+        return None
+    i, j = np.triu_indices(m, k=2)
+    keep = ~((i == 0) & (j == m - 1))  # edges 0 and M-1 share vertex 0
+    i, j = i[keep], j[keep]
+    ax, ay, bx, by = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
+    cx, cy, ex, ey = a[j, 0], a[j, 1], b[j, 0], b[j, 1]
+    o1 = _cross(bx - ax, by - ay, cx - ax, cy - ay)
+    o2 = _cross(bx - ax, by - ay, ex - ax, ey - ay)
+    o3 = _cross(ex - cx, ey - cy, ax - cx, ay - cy)
+    o4 = _cross(ex - cx, ey - cy, bx - cx, by - cy)
+
+    def on_seg(px, py, qx, qy, rx, ry):  # r on segment pq, given collinear
+        return ((np.minimum(px, qx) <= rx) & (rx <= np.maximum(px, qx)) & (np.minimum(py, qy) <= ry)
+                & (ry <= np.maximum(py, qy)))
+
+    hit = (((o1 > 0) & (o2 < 0)) | ((o1 < 0) & (o2 > 0))) & (((o3 > 0) & (o4 < 0)) | ((o3 < 0) & (o4 > 0)))
+    hit |= (o1 == 0) & on_seg(ax, ay, bx, by, cx, cy)
+    hit |= (o2 == 0) & on_seg(ax, ay, bx, by, ex, ey)
+    hit |= (o3 == 0) & on_seg(cx, cy, ex, ey, ax, ay)
+    hit |= (o4 == 0) & on_seg(cx, cy, ex, ey, bx, by)
+    if hit.any():
+        k = int(np.argmax(hit))
+        return int(i[k]), int(j[k])
+    return None
+
+
+def as_polygons(obstacles) -> tuple[np.ndarray, ...]:
+    """Validated obstacles as float64 (M, 2) C-contiguous arrays, in the given order.
+
+    Rules (each failure raises a one-line ``ValueError`` naming the polygon's index): every vertex finite; at least
+    2 vertices; no two consecutive vertices equal (an edge of length 0 has no direction); a polygon of 3 or more
+    vertices simple (no two edges touch except neighbours at their shared vertex) and counterclockwise (positive
+    signed area), as RVO2 requires for a solid inside.
+
+    This is crowdzoo's own check until `crowdzoo.core.geometry.as_polygons` (same rules) exists.
+    """
+    if isinstance(obstacles, np.ndarray) and obstacles.ndim == 2:
+        raise ValueError("obstacles must be a sequence of (M, 2) vertex arrays, got one (M, 2) array "
+                         "(wrap it in a list)")
+    if isinstance(obstacles, (str, bytes)) or not isinstance(obstacles, (Sequence, np.ndarray)):
+        raise ValueError(f"obstacles must be a sequence of (M, 2) vertex arrays, got {type(obstacles).__name__}")
+    out = []
+    for k, poly in enumerate(obstacles):
+        try:
+            v = np.array(poly, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"obstacle {k}: vertices must be numbers, shape (M, 2)") from exc
+        if v.ndim != 2 or v.shape[1] != 2:
+            raise ValueError(f"obstacle {k}: vertices must have shape (M, 2), got {v.shape}")
+        m = v.shape[0]
+        if m < 2:
+            raise ValueError(f"obstacle {k}: has {m} vertices, needs at least 2")
+        bad = ~np.isfinite(v).all(axis=1)
+        if bad.any():
+            raise ValueError(f"obstacle {k}: vertex {int(np.argmax(bad))} is not finite")
+        nxt = np.roll(v, -1, axis=0)
+        same = (v == nxt).all(axis=1)
+        if m == 2:
+            same = same[:1]
+        if same.any():
+            i = int(np.argmax(same))
+            raise ValueError(f"obstacle {k}: vertices {i} and {(i + 1) % m} coincide")
+        if m >= 3:
+            pair = _self_intersection(v)
+            if pair is not None:
+                raise ValueError(f"obstacle {k}: self-intersecting (edges {pair[0]} and {pair[1]} touch or cross)")
+            area = 0.5 * float(np.sum(v[:, 0] * nxt[:, 1] - nxt[:, 0] * v[:, 1]))
+            if not area > 0.0:
+                raise ValueError(f"obstacle {k}: clockwise (signed area {area:.6g} m^2); list the vertices "
+                                 f"counterclockwise (solid inside)")
+        out.append(np.ascontiguousarray(v))
+    return tuple(out)
+
+
+def _polygons(obstacles) -> tuple[np.ndarray, ...]:
+    """`crowdzoo.core.geometry.as_polygons` where it exists, else this module's."""
+    try:
+        from crowdzoo.core.geometry import as_polygons as core_as_polygons
+    except ImportError:
+        return as_polygons(obstacles)
+    return core_as_polygons(obstacles)
+
+
+# ------------------------------------------------------------------------------------------------ building
+
+
+def _left_of(ax, ay, bx, by, cx, cy):
+    """RVO2 ``leftOf(a, b, c) = det(a - c, b - a)``: positive when c is left of the line a -> b."""
+    return (ax - cx) * (by - ay) - (ay - cy) * (bx - ax)
+
+
+def build_obstacles(obstacles) -> ObstacleArrays:
+    """RVO2's ``addObstacle`` (each polygon in order) then ``processObstacles`` for one map, in float64.
+
+    Args:
+        obstacles: Polygons, a sequence of (M, 2) vertex arrays in m (see the module docstring); validated with
+            the rules of :func:`as_polygons`. An empty sequence is a map without obstacles.
+
+    Returns:
+        The structure for one environment (leading dimension 1), shared by a whole batch when passed to
+        `crowdzoo.humans.orca.orca_step`.
+    """
+    polys = _polygons(obstacles)
+    px: list[float] = []
+    py: list[float] = []
+    dx: list[float] = []
+    dy: list[float] = []
+    nxt: list[int] = []
+    prv: list[int] = []
+    convex: list[bool] = []
+    for v in polys:  # RVOSimulator::addObstacle
+        m = v.shape[0]
+        base = len(px)
+        for i in range(m):
+            x0, y0 = float(v[i, 0]), float(v[i, 1])
+            x1, y1 = float(v[(i + 1) % m, 0]), float(v[(i + 1) % m, 1])
+            ex, ey = x1 - x0, y1 - y0
+            inv = 1.0 / math.sqrt(ex * ex + ey * ey)  # normalize(v) = v / abs(v), as v * (1 / abs(v))
+            px.append(x0)
+            py.append(y0)
+            dx.append(ex * inv)
+            dy.append(ey * inv)
+            nxt.append(base + (i + 1) % m)
+            prv.append(base + (i - 1) % m)
+            if m == 2:
+                convex.append(True)
+            else:
+                xp, yp = float(v[i - 1, 0]), float(v[i - 1, 1])
+                convex.append(_left_of(xp, yp, x0, y0, x1, y1) >= 0.0)
+    node_obst: list[int] = []
+    node_left: list[int] = []
+    node_right: list[int] = []
+    # KdTree::buildObstacleTreeRecursive, depth first and left first (RVO2's order of nodes and of new vertices),
+    # with an explicit stack: (edges, parent node, is left child).
+    stack: list[tuple[list[int], int, bool]] = [(list(range(len(px))), -1, True)]
+    while stack:
+        edges, parent, is_left = stack.pop()
+        if not edges:
+            continue
+        node = len(node_obst)
+        node_obst.append(-1)
+        node_left.append(-1)
+        node_right.append(-1)
+        if parent >= 0:
+            (node_left if is_left else node_right)[parent] = node
+        n = len(edges)
+        e = np.array(edges, dtype=np.int64)
+        n2 = np.array([nxt[k] for k in edges], dtype=np.int64)
+        ax, ay = np.array(px)[e], np.array(py)[e]
+        bx, by = np.array(px)[n2], np.array(py)[n2]
+        # l1[i, j], l2[i, j]: edge j's two ends relative to edge i's line (RVO2's j1LeftOfI, j2LeftOfI).
+        l1 = _left_of(ax[:, None], ay[:, None], bx[:, None], by[:, None], ax[None, :], ay[None, :])
+        l2 = _left_of(ax[:, None], ay[:, None], bx[:, None], by[:, None], bx[None, :], by[None, :])
+        on_left = (l1 >= -RVO_EPSILON) & (l2 >= -RVO_EPSILON)
+        on_right = ~on_left & (l1 <= RVO_EPSILON) & (l2 <= RVO_EPSILON)
+        off_diag = ~np.eye(n, dtype=bool)
+        left_size = ((~on_right) & off_diag).sum(axis=1)
+        right_size = ((~on_left) & off_diag).sum(axis=1)
+        # The first edge minimising (larger side, smaller side); RVO2's early exit of its inner loop only skips
+        # candidates that cannot win, so full counts choose the same edge.
+        hi = np.maximum(left_size, right_size)
+        lo = np.minimum(left_size, right_size)
+        best = int(np.lexsort((np.arange(n), lo, hi))[0])
+        i1 = edges[best]
+        i2 = nxt[i1]
+        left_edges: list[int] = []
+        right_edges: list[int] = []
+        for j in range(n):
+            if j == best:
+                continue
+            j1 = edges[j]
+            j2 = nxt[j1]
+            a_left = float(l1[best, j])
+            if on_left[best, j]:
+                left_edges.append(j1)
+            elif on_right[best, j]:
+                right_edges.append(j1)
+            else:
+                # Split edge j at the crossing with edge i's line.
+                ix, iy = px[i2] - px[i1], py[i2] - py[i1]
+                t = _cross(ix, iy, px[j1] - px[i1], py[j1] - py[i1]) / _cross(ix, iy, px[j1] - px[j2],
+                                                                              py[j1] - py[j2])
+                new = len(px)
+                px.append(px[j1] + t * (px[j2] - px[j1]))
+                py.append(py[j1] + t * (py[j2] - py[j1]))
+                dx.append(dx[j1])
+                dy.append(dy[j1])
+                nxt.append(j2)
+                prv.append(j1)
+                convex.append(True)
+                nxt[j1] = new
+                prv[j2] = new
+                if a_left > 0.0:
+                    left_edges.append(j1)
+                    right_edges.append(new)
+                else:
+                    right_edges.append(j1)
+                    left_edges.append(new)
+        node_obst[node] = i1
+        stack.append((right_edges, node, False))
+        stack.append((left_edges, node, True))
+    v_count = len(px)
+    return ObstacleArrays(
+        point=np.stack([np.array(px, np.float64), np.array(py, np.float64)], axis=1).reshape(1, v_count, 2),
+        direction=np.stack([np.array(dx, np.float64), np.array(dy, np.float64)], axis=1).reshape(1, v_count, 2),
+        next=np.array(nxt, np.int64).reshape(1, v_count),
+        prev=np.array(prv, np.int64).reshape(1, v_count),
+        convex=np.array(convex, np.bool_).reshape(1, v_count),
+        node_obst=np.array(node_obst, np.int64).reshape(1, v_count),
+        node_left=np.array(node_left, np.int64).reshape(1, v_count),
+        node_right=np.array(node_right, np.int64).reshape(1, v_count),
+        count=np.array([v_count], np.int64),
+    )
+
+
+def pack_obstacles(maps) -> ObstacleArrays:
+    """One padded structure for a batch of environments with different maps.
+
+    Args:
+        maps: One entry per environment: a sequence of polygons (as for :func:`build_obstacles`), an
+            :class:`ObstacleArrays` of one environment, or ``None`` / ``[]`` for no obstacles.
+
+    Returns:
+        :class:`ObstacleArrays` with B = len(maps), padded to the largest vertex count (at least 1); pass it as
+        ``obstacles`` to `crowdzoo.humans.orca.orca_step` with positions of leading shape (B,).
+    """
+    built = []
+    for b, m in enumerate(maps):
+        if m is None:
+            m = ()
+        if isinstance(m, ObstacleArrays):
+            if m.num_envs != 1:
+                raise ValueError(f"maps[{b}] must be the obstacles of one environment, got {m.num_envs}")
+            built.append(m)
+            continue
+        try:
+            built.append(build_obstacles(m))
+        except ValueError as exc:
+            raise ValueError(f"maps[{b}]: {exc}") from None
+    n_env = len(built)
+    v = max([int(m.count[0]) for m in built] + [1])
+    point = np.zeros((n_env, v, 2))
+    direction = np.zeros((n_env, v, 2))
+    nxt = np.zeros((n_env, v), np.int64)
+    prv = np.zeros((n_env, v), np.int64)
+    convex = np.zeros((n_env, v), np.bool_)
+    node_obst = np.zeros((n_env, v), np.int64)
+    node_left = np.full((n_env, v), -1, np.int64)
+    node_right = np.full((n_env, v), -1, np.int64)
+    count = np.zeros(n_env, np.int64)
+    for b, m in enumerate(built):
+        c = int(m.count[0])
+        count[b] = c
+        point[b, :c] = m.point[0, :c]
+        direction[b, :c] = m.direction[0, :c]
+        nxt[b, :c] = m.next[0, :c]
+        prv[b, :c] = m.prev[0, :c]
+        convex[b, :c] = m.convex[0, :c]
+        node_obst[b, :c] = m.node_obst[0, :c]
+        node_left[b, :c] = m.node_left[0, :c]
+        node_right[b, :c] = m.node_right[0, :c]
+    return ObstacleArrays(point, direction, nxt, prv, convex, node_obst, node_left, node_right, count)
