@@ -35,7 +35,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["RVO_EPSILON", "ObstacleArrays", "as_polygons", "build_obstacles", "pack_obstacles"]
+from crowdzoo.core.geometry import as_polygons
+
+__all__ = ["RVO_EPSILON", "ObstacleArrays", "build_obstacles", "pack_obstacles"]
 
 RVO_EPSILON = 1e-5
 """RVO2's tolerance (``RVO_EPSILON``): below it two constraint lines count as parallel in the LPs, an edge counts
@@ -72,111 +74,20 @@ class ObstacleArrays(NamedTuple):
         return self.count.shape[0]
 
 
-# ------------------------------------------------------------------------------------------------ validation
-
-
-def _cross(ax, ay, bx, by):
-    return ax * by - ay * bx
-
-
-def _self_intersection(v: np.ndarray) -> tuple[int, int] | None:
-    """The first pair of edges (i, j) of the closed polygon ``v`` (M >= 3) that touch or cross although they are
-    not neighbours, or neighbours that fold back onto each other; None if the polygon is simple."""
-    m = v.shape[0]
-    a = v
-    b = np.roll(v, -1, axis=0)
-    d = b - a
-    # Neighbouring edges (i, i+1) overlap only when they are collinear and point in opposite directions.
-    dn = np.roll(d, -1, axis=0)
-    fold = (_cross(d[:, 0], d[:, 1], dn[:, 0], dn[:, 1]) == 0.0) & ((d * dn).sum(axis=1) < 0.0)
-    if fold.any():
-        i = int(np.argmax(fold))
-        return i, (i + 1) % m
-    if m < 4:
-        return None
-    i, j = np.triu_indices(m, k=2)
-    keep = ~((i == 0) & (j == m - 1))  # edges 0 and M-1 share vertex 0
-    i, j = i[keep], j[keep]
-    ax, ay, bx, by = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
-    cx, cy, ex, ey = a[j, 0], a[j, 1], b[j, 0], b[j, 1]
-    o1 = _cross(bx - ax, by - ay, cx - ax, cy - ay)
-    o2 = _cross(bx - ax, by - ay, ex - ax, ey - ay)
-    o3 = _cross(ex - cx, ey - cy, ax - cx, ay - cy)
-    o4 = _cross(ex - cx, ey - cy, bx - cx, by - cy)
-
-    def on_seg(px, py, qx, qy, rx, ry):  # r on segment pq, given collinear
-        return ((np.minimum(px, qx) <= rx) & (rx <= np.maximum(px, qx)) & (np.minimum(py, qy) <= ry)
-                & (ry <= np.maximum(py, qy)))
-
-    hit = (((o1 > 0) & (o2 < 0)) | ((o1 < 0) & (o2 > 0))) & (((o3 > 0) & (o4 < 0)) | ((o3 < 0) & (o4 > 0)))
-    hit |= (o1 == 0) & on_seg(ax, ay, bx, by, cx, cy)
-    hit |= (o2 == 0) & on_seg(ax, ay, bx, by, ex, ey)
-    hit |= (o3 == 0) & on_seg(cx, cy, ex, ey, ax, ay)
-    hit |= (o4 == 0) & on_seg(cx, cy, ex, ey, bx, by)
-    if hit.any():
-        k = int(np.argmax(hit))
-        return int(i[k]), int(j[k])
-    return None
-
-
-def as_polygons(obstacles) -> tuple[np.ndarray, ...]:
-    """Validated obstacles as float64 (M, 2) C-contiguous arrays, in the given order.
-
-    Rules (each failure raises a one-line ``ValueError`` naming the polygon's index): every vertex finite; at least
-    2 vertices; no two consecutive vertices equal (an edge of length 0 has no direction); a polygon of 3 or more
-    vertices simple (no two edges touch except neighbours at their shared vertex) and counterclockwise (positive
-    signed area), as RVO2 requires for a solid inside.
-
-    This is crowdzoo's own check until `crowdzoo.core.geometry.as_polygons` (same rules) exists.
-    """
-    if isinstance(obstacles, np.ndarray) and obstacles.ndim == 2:
-        raise ValueError("obstacles must be a sequence of (M, 2) vertex arrays, got one (M, 2) array "
-                         "(wrap it in a list)")
-    if isinstance(obstacles, (str, bytes)) or not isinstance(obstacles, (Sequence, np.ndarray)):
-        raise ValueError(f"obstacles must be a sequence of (M, 2) vertex arrays, got {type(obstacles).__name__}")
-    out = []
-    for k, poly in enumerate(obstacles):
-        try:
-            v = np.array(poly, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"obstacle {k}: vertices must be numbers, shape (M, 2)") from exc
-        if v.ndim != 2 or v.shape[1] != 2:
-            raise ValueError(f"obstacle {k}: vertices must have shape (M, 2), got {v.shape}")
-        m = v.shape[0]
-        if m < 2:
-            raise ValueError(f"obstacle {k}: has {m} vertices, needs at least 2")
-        bad = ~np.isfinite(v).all(axis=1)
-        if bad.any():
-            raise ValueError(f"obstacle {k}: vertex {int(np.argmax(bad))} is not finite")
-        nxt = np.roll(v, -1, axis=0)
-        same = (v == nxt).all(axis=1)
-        if m == 2:
-            same = same[:1]
-        if same.any():
-            i = int(np.argmax(same))
-            raise ValueError(f"obstacle {k}: vertices {i} and {(i + 1) % m} coincide")
-        if m >= 3:
-            pair = _self_intersection(v)
-            if pair is not None:
-                raise ValueError(f"obstacle {k}: self-intersecting (edges {pair[0]} and {pair[1]} touch or cross)")
-            area = 0.5 * float(np.sum(v[:, 0] * nxt[:, 1] - nxt[:, 0] * v[:, 1]))
-            if not area > 0.0:
-                raise ValueError(f"obstacle {k}: clockwise (signed area {area:.6g} m^2); list the vertices "
-                                 f"counterclockwise (solid inside)")
-        out.append(np.ascontiguousarray(v))
-    return tuple(out)
-
-
 def _polygons(obstacles) -> tuple[np.ndarray, ...]:
-    """`crowdzoo.core.geometry.as_polygons` where it exists, else this module's."""
-    try:
-        from crowdzoo.core.geometry import as_polygons as core_as_polygons
-    except ImportError:
-        return as_polygons(obstacles)
-    return core_as_polygons(obstacles)
+    """The map validated by `crowdzoo.core.geometry.as_polygons` (one-line errors naming the polygon's index)."""
+    if isinstance(obstacles, (str, bytes)) or not (isinstance(obstacles, (Sequence, np.ndarray))
+                                                   or hasattr(obstacles, "__iter__")):
+        raise ValueError(f"obstacles must be a sequence of (M, 2) vertex arrays, got {type(obstacles).__name__}")
+    return as_polygons(obstacles)
 
 
 # ------------------------------------------------------------------------------------------------ building
+
+
+def _cross(ax, ay, bx, by):
+    """RVO2 ``det(a, b)``."""
+    return ax * by - ay * bx
 
 
 def _left_of(ax, ay, bx, by, cx, cy):
@@ -188,8 +99,9 @@ def build_obstacles(obstacles) -> ObstacleArrays:
     """RVO2's ``addObstacle`` (each polygon in order) then ``processObstacles`` for one map, in float64.
 
     Args:
-        obstacles: Polygons, a sequence of (M, 2) vertex arrays in m (see the module docstring); validated with
-            the rules of :func:`as_polygons`. An empty sequence is a map without obstacles.
+        obstacles: Polygons, a sequence of (M, 2) vertex arrays in m (see the module docstring); validated by
+            `crowdzoo.core.geometry.as_polygons` (finite vertices, at least 2, no repeated consecutive vertex,
+            simple and counterclockwise when 3 or more). An empty sequence is a map without obstacles.
 
     Returns:
         The structure for one environment (leading dimension 1), shared by a whole batch when passed to
