@@ -14,11 +14,13 @@ so every pedestrian follows the built-in behaviour of the setting.
 
 from __future__ import annotations
 
+from dataclasses import fields
 from typing import Any
 
 import gymnasium as gym
 
 from crowdzoo.envs.crowd_env import ROBOT, CrowdParallelEnv
+from crowdzoo.envs.options import EnvOptions
 from crowdzoo.humans import SETTINGS
 
 ENV_ID = "crowdzoo/Crowd-v0"
@@ -84,6 +86,11 @@ class CrowdGymEnv(gym.Env):
             raise TypeError(f"pass setting= (one of {sorted(SETTINGS)}), not human_policy=, to {type(self).__name__}")
         if setting not in SETTINGS:
             raise ValueError(f"unknown setting {setting!r}; valid settings are {sorted(SETTINGS)}")
+        valid = sorted({"setting"} | {f.name for f in fields(EnvOptions)} - {"human_policy"})
+        unknown = sorted(set(options) - set(valid))
+        if unknown:  # also in Python's words, on which TorchRL's GymEnv drops its `frameskip` and retries
+            raise TypeError(f"{type(self).__name__}.__init__() got an unexpected keyword argument {unknown[0]!r}: "
+                            f"unknown option(s) {unknown}; valid options are {valid}")
         self.setting = setting
         """HiCrowd's setting: "online" (ORCA pedestrians) or "offline" (replayed tracks)."""
         self.parallel_env = CrowdParallelEnv(human_policy=SETTINGS[setting], render_mode=render_mode, **options)
