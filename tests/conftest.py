@@ -10,6 +10,10 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
 
+# tests/rllib needs ray[rllib], which pins gymnasium 1.2.2: it runs in its own venv (.ci/run, docs/rllib.md)
+# as `pytest tests/rllib`; the main run does not collect it.
+collect_ignore = ["rllib"]
+
 try:  # torch is optional (the `train` extra)
     import torch
 
