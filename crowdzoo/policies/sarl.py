@@ -4,7 +4,10 @@ Robot Navigation with Attention-based Deep Reinforcement Learning", ICRA 2019).
 The robot keeps a value network V(s) of the joint robot–crowd state and acts by a one-step lookahead over a
 discrete unicycle action set: each action a is simulated for one step (robot on its exact arc, observed
 pedestrians at constant velocity), scored by r(s, a) + γ^(Δt·v_pref) V(s'), and the best is taken. All actions of
-all envs are scored in one forward pass.
+all envs are scored in one forward pass of the value network over the (env, action) pairs. When acting (no
+gradients) that pass runs the per-pedestrian layers on the observed pedestrians of the non-terminal next states
+only (padding is most rows: 63 % on synthetic online); the values are the full pass's bit for bit
+(`tests/policies/test_sarl_batched.py`), so the chosen actions are too.
 
 Value network (paper Sec. IV, Fig. 3), all per pedestrian i, from the flat robot observation only:
 
@@ -176,20 +179,48 @@ class SARLValueNetwork(nn.Module):
             weights = self_state.new_zeros(*lead, 0)
         else:
             x = torch.cat([self_state[..., None, :].expand(*lead, K, SELF_DIM), hp], dim=-1)
-            e = self.mlp1(x)  # (…, K, 100)
-            h = self.mlp2(e)  # (…, K, 50)
+            compact = not torch.is_grad_enabled()
+            e, h, pre = self._pedestrians(x, mask, compact)  # (…, K, 100), (…, K, 50), (…, K, 100)
             count = mask.sum(-1, keepdim=True)  # (…, 1)
             mean = (e * mask[..., None]).sum(-2) / count.clamp(min=1.0)
             # ψ_α([e_i, ē]): its first layer split as W_e e_i + W_ē ē, so ē is multiplied once per state
             first = self.attention[0]
-            d = e.shape[-1]
-            pre = e @ first.weight[:, :d].T + (mean @ first.weight[:, d:].T + first.bias)[..., None, :]
-            score = self.attention[1:](pre).squeeze(-1)
+            pre = pre + (mean @ first.weight[:, e.shape[-1]:].T + first.bias)[..., None, :]
+            # the score layer (one output) on every row: its per-row arithmetic depends on the row's place in
+            # the batch, and this keeps each row's place that of the full layout
+            hidden = self._rows(self.attention[1:-1], pre, mask, compact, self.attention[-1].in_features)
+            score = self.attention[-1](hidden).squeeze(-1)
             score = torch.where(mask > 0, score, torch.full_like(score, -1e30))
             weights = torch.softmax(score, dim=-1) * mask  # all padding -> all zero
             crowd = (weights[..., None] * h).sum(-2)
         value = self.mlp3(torch.cat([self_state, crowd], dim=-1)).squeeze(-1)
         return (value, weights) if return_attention else value
+
+    def _pedestrians(self, x: "torch.Tensor", mask: "torch.Tensor", compact: bool):
+        """e_i = ψ_e(s_i), h_i = ψ_h(e_i) and W_e e_i (the attention's first layer without ē) per pedestrian row.
+
+        x: (…, K, 12) joint states, mask: (…, K). With `compact` the rows run on the observed pedestrians only and
+        padding rows are 0 (acting: observation padding is often most of the rows); otherwise on every row, as
+        training has always computed them. The observed rows are the same numbers either way, and padding rows
+        never reach the value (masked out of ē, weight exactly 0 in c)."""
+        e = self._rows(self.mlp1, x, mask, compact, self.mlp1[-2].out_features)
+        h = self._rows(self.mlp2, e, mask, compact, self.crowd_dim)
+        first = self.attention[0]
+        d = e.shape[-1]
+        pre = self._rows(lambda r: r @ first.weight[:, :d].T, e, mask, compact, first.out_features)
+        return e, h, pre
+
+    @staticmethod
+    def _rows(f, x: "torch.Tensor", mask: "torch.Tensor", compact: bool, out: int) -> "torch.Tensor":
+        """f on the rows of x (…, K, C) -> (…, K, out); with `compact` only where mask > 0, zeros elsewhere."""
+        if not compact:
+            return f(x)
+        flat = x.reshape(-1, x.shape[-1])
+        keep = (mask.reshape(-1) > 0).nonzero().squeeze(-1)
+        y = flat.new_zeros(flat.shape[0], out)
+        if keep.numel():
+            y[keep] = f(flat[keep])
+        return y.reshape(*x.shape[:-1], out)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -284,6 +315,13 @@ def greedy_action_values(model: SARLValueNetwork, obs: "torch.Tensor", actions: 
                          config: Config = DEFAULT) -> "torch.Tensor":
     """r(s, a) + γ̄ V(s'_a) for every action, one forward pass for all (B·A) next states. Returns (B, A)."""
     next_obs, reward, terminal = lookahead(obs, actions, cfg, config)
+    if not torch.is_grad_enabled():
+        # acting: a terminal next state's V is multiplied by 0 below, so its pedestrians are left out of the
+        # compact per-pedestrian rows (`SARLValueNetwork._pedestrians`): its mask columns are zeroed
+        K = (obs.shape[-1] - ROBOT_DIM) // (HUMAN_DIM + 1)
+        keep = torch.ones(next_obs.shape[-1], dtype=torch.bool)
+        keep[next_obs.shape[-1] - K:] = False
+        next_obs = torch.where(terminal[..., None] & ~keep, torch.zeros_like(next_obs), next_obs)
     value = model(next_obs)
     return reward + step_discount(cfg, config) * value * (~terminal).to(value.dtype)
 
