@@ -142,19 +142,19 @@ def rectangle(x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
     return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=np.float64)
 
 
+def _edges_unchecked(polys: Sequence[np.ndarray]) -> np.ndarray:
+    rows = [np.concatenate([v[0], v[1]])[None] if v.shape[0] == 2 else np.concatenate([v, v[np.r_[1:len(v), 0]]], 1)
+            for v in polys]
+    return np.ascontiguousarray(np.concatenate(rows) if rows else np.zeros((0, 4)))
+
+
 def edges_array(polygons: Sequence) -> np.ndarray:
     """Every edge of a map as rows (x0, y0, x1, y1) m. Shape: (E, 4) float64.
 
     A closed polygon of M vertices gives its M edges v_i -> v_(i+1 mod M) (solid on the left, as the vertices
     are counterclockwise), a wall segment its one edge; obstacles keep their order.
     """
-    rows = []
-    for v in as_polygons(polygons):
-        if v.shape[0] == 2:
-            rows.append(np.concatenate([v[0], v[1]])[None])
-        else:
-            rows.append(np.concatenate([v, np.roll(v, -1, axis=0)], axis=1))
-    return np.ascontiguousarray(np.concatenate(rows) if rows else np.zeros((0, 4)))
+    return _edges_unchecked(as_polygons(polygons))
 
 
 def edge_owner(polygons: Sequence) -> np.ndarray:
@@ -302,47 +302,61 @@ def _segment_distances(points: np.ndarray, edges: np.ndarray) -> np.ndarray:
     return np.linalg.norm(w - t[..., None] * e, axis=-1)
 
 
-def _inside_polygon(points: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Even-odd test of points (K, 2) against the closed polygon v (M, 2). Returns (K,) bool."""
+def _crossings(points: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """(K, E) bool: whether the ray from each point towards +x crosses each edge (the even-odd rule's count)."""
     x, y = points[:, 0:1], points[:, 1:2]
-    x0, y0 = v[None, :, 0], v[None, :, 1]
-    x1, y1 = np.roll(v, -1, axis=0)[None, :, 0], np.roll(v, -1, axis=0)[None, :, 1]
+    x0, y0, x1, y1 = (edges[None, :, i] for i in range(4))
     straddle = (y0 > y) != (y1 > y)
     with np.errstate(divide="ignore", invalid="ignore"):
         xc = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
-    return (straddle & (x < xc)).sum(axis=1) % 2 == 1
+    return straddle & (x < xc)
 
 
-def obstacle_at(points: np.ndarray, polygons: Sequence, clearance: float = 0.0) -> np.ndarray:
+def _inside_polygon(points: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Even-odd test of points (K, 2) against the closed polygon v (M, 2). Returns (K,) bool."""
+    return _crossings(points, _edges_unchecked([v])).sum(axis=1) % 2 == 1
+
+
+def obstacle_at(points: np.ndarray, polygons: Sequence, clearance: float = 0.0, *, validate: bool = True
+                ) -> np.ndarray:
     """The obstacle each point is blocked by, -1 where it is clear.
 
     A point is blocked by obstacle k when it lies inside k (a closed polygon) or within `clearance` (m, ≤) of
-    one of k's edges; with several, the lowest index. points (K, 2) m. Returns (K,) int64.
+    one of k's edges; with several, the lowest index. points (K, 2) m. Returns (K,) int64. ``validate=False``
+    skips `as_polygons` for a map that already passed it (a tuple it returned), as in a loop of many draws.
     """
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    polys = as_polygons(polygons) if validate else tuple(polygons)
     out = np.full(pts.shape[0], -1, np.int64)
-    for k, v in reversed(list(enumerate(as_polygons(polygons)))):
-        blocked = _segment_distances(pts, edges_array([v])).min(axis=1) <= clearance
-        if v.shape[0] > 2:
-            blocked |= _inside_polygon(pts, v)
-        out[blocked] = k
+    if not polys or not pts.shape[0]:
+        return out
+    counts = np.array([1 if v.shape[0] == 2 else v.shape[0] for v in polys])
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    edges = _edges_unchecked(polys)
+    blocked = np.logical_or.reduceat(_segment_distances(pts, edges) <= clearance, first, axis=1)  # (K, P)
+    inside = np.add.reduceat(_crossings(pts, edges).astype(np.int64), first, axis=1) % 2 == 1  # (K, P)
+    blocked |= inside & (counts > 2)  # a wall segment has no inside
+    hit = blocked.any(axis=1)
+    out[hit] = np.argmax(blocked[hit], axis=1)
     return out
 
 
-def point_in_obstacle(points: np.ndarray, polygons: Sequence, clearance: float = 0.0) -> np.ndarray:
+def point_in_obstacle(points: np.ndarray, polygons: Sequence, clearance: float = 0.0, *, validate: bool = True
+                      ) -> np.ndarray:
     """Whether each point is inside a solid polygon or within `clearance` (m) of any edge. (K, 2) -> (K,) bool."""
-    return obstacle_at(points, polygons, clearance) >= 0
+    return obstacle_at(points, polygons, clearance, validate=validate) >= 0
 
 
-def check_clear(point: np.ndarray, polygons: Sequence, clearance: float = 0.0, what: str = "the point") -> None:
+def check_clear(point: np.ndarray, polygons: Sequence, clearance: float = 0.0, what: str = "the point", *,
+                validate: bool = True) -> None:
     """Raise a one-line ValueError when `point` (2,) m is inside an obstacle or within `clearance` m of one.
 
     `what` names the point in the message: ``check_clear(goal, polys, 0.3, "the robot goal")`` raises
-    "the robot goal (4.00, 1.00) is inside obstacle 2".
+    "the robot goal (4.00, 1.00) is inside obstacle 2". `validate` as in `obstacle_at`.
     """
     p = np.asarray(point, dtype=np.float64).reshape(2)
-    polys = as_polygons(polygons)
-    k = int(obstacle_at(p[None], polys, clearance)[0])
+    polys = as_polygons(polygons) if validate else tuple(polygons)
+    k = int(obstacle_at(p[None], polys, clearance, validate=False)[0])
     if k < 0:
         return
     v = polys[k]
