@@ -29,7 +29,7 @@ from numba import njit
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from crowdzoo.core.geometry import _point_segment_distance, as_polygons, edges_array, point_in_obstacle
+from crowdzoo.core.geometry import _point_segment_distance, as_polygons, edges_array, pack_edges, point_in_obstacle
 
 _TOL = 1e-9
 """Slack (m) of the visibility test: a segment exactly `inflation` from an edge (a roadmap edge along an
@@ -129,6 +129,58 @@ def next_waypoints(positions, goal_index, goals, nodes, dist, edges, inflation):
                 out[n, 1] = nodes[j, 1]
                 break
     return out
+
+
+@njit(cache=True)
+def next_waypoints_batch(positions, goal_index, goals, nodes, node_count, dist, edges, edge_mask, inflation):
+    """`next_waypoints` for B envs with different maps at once (batch first, padded; see `pack_roadmaps`).
+
+    Args:
+        positions: (B, N, 2) m. goal_index: (B, N) int, rows of each env's `goals` / `dist`.
+        goals: (B, K, 2) m. nodes: (B, J, 2) m; node_count: (B,) int, env b's real nodes are its first
+        node_count[b]. dist: (B, K, J) m. edges: (B, E, 4) m and edge_mask: (B, E) bool as `pack_edges` gives
+        them (real edges first). inflation: (B,) m.
+
+    Returns:
+        (B, N, 2) m, row b equal to `next_waypoints` on env b's own arrays.
+    """
+    B = positions.shape[0]
+    if (goal_index.shape[0] != B or goals.shape[0] != B or nodes.shape[0] != B or node_count.shape[0] != B
+            or dist.shape[0] != B or edges.shape[0] != B or edge_mask.shape[0] != B or inflation.shape[0] != B):
+        raise ValueError("next_waypoints_batch: every argument needs the same batch size B")
+    out = np.empty(positions.shape)
+    for b in range(B):
+        E = 0
+        for e in range(edge_mask.shape[1]):
+            if edge_mask[b, e]:
+                E = e + 1
+        J = node_count[b]
+        out[b] = next_waypoints(positions[b], goal_index[b], goals[b], nodes[b, :J], dist[b, :, :J],
+                                edges[b, :E], inflation[b])
+    return out
+
+
+def pack_roadmaps(roadmaps: Sequence["Roadmap"], goals: Sequence[np.ndarray]):
+    """The roadmaps of B envs and each env's goals (K_b, 2) m, padded for `next_waypoints_batch`.
+
+    Returns (goals (B, K, 2), nodes (B, J, 2), node_count (B,), dist (B, K, J), edges (B, E, 4),
+    edge_mask (B, E), inflation (B,)); padding rows are zeros (dist inf) and are never read.
+    """
+    B = len(roadmaps)
+    g = [np.asarray(x, dtype=np.float64).reshape(-1, 2) for x in goals]
+    K = max((x.shape[0] for x in g), default=0)
+    J = max((r.num_nodes for r in roadmaps), default=0)
+    goals_p = np.zeros((B, K, 2))
+    nodes = np.zeros((B, J, 2))
+    count = np.zeros(B, np.int64)
+    dist = np.full((B, K, J), np.inf)
+    for b, (r, x) in enumerate(zip(roadmaps, g)):
+        goals_p[b, : len(x)] = x
+        nodes[b, : r.num_nodes] = r.nodes
+        count[b] = r.num_nodes
+        dist[b, : len(x), : r.num_nodes] = r.distances_to(x)
+    edges, mask = pack_edges([r.polygons for r in roadmaps])
+    return goals_p, nodes, count, dist, edges, mask, np.array([r.inflation for r in roadmaps], dtype=np.float64)
 
 
 # ----------------------------------------------------------------------------------------------- nodes

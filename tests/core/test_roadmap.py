@@ -96,3 +96,22 @@ def test_empty_map_and_bad_inflation():
     for bad in (0.0, -1.0, math.nan):
         with pytest.raises(ValueError, match="inflation"):
             Roadmap.build([WALL], bad)
+
+
+def test_batched_waypoints_equal_each_env_alone():
+    from crowdzoo.core.roadmap import next_waypoints_batch, pack_roadmaps
+
+    rng = np.random.default_rng(3)
+    maps = [[WALL], [rectangle(-1, -1, 1, 1), rectangle(2, -3, 3, 3)], [], [WALL + [2.0, 0.0], rectangle(-4, 1, -3, 2)]]
+    rms = [Roadmap.build(m, R if b != 1 else 0.4) for b, m in enumerate(maps)]
+    goals = [rng.uniform(-5, 5, (k, 2)) for k in (2, 5, 1, 3)]
+    goals = [g[~point_in_obstacle(g, m, 0.5)] for g, m in zip(goals, maps)]
+    N = 6
+    pos = rng.uniform(-5, 5, (4, N, 2))
+    gi = np.stack([rng.integers(0, len(g), N) for g in goals])
+    packed = pack_roadmaps(rms, goals)
+    out = next_waypoints_batch(pos, gi, *packed)
+    assert out.shape == (4, N, 2)
+    for b, rm in enumerate(rms):
+        alone = next_waypoints(pos[b], gi[b], goals[b], rm.nodes, rm.distances_to(goals[b]), rm.edges, rm.inflation)
+        np.testing.assert_array_equal(out[b], alone)
