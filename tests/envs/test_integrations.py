@@ -1,14 +1,10 @@
-"""docs/integrations.md's library snippets run (each in a fresh interpreter, skipped only when a library it imports
-is missing), and the fixed-slot view they rely on (`crowdzoo.envs.wrappers.FixedAgentsParallelEnv`) keeps its
-promises."""
+"""docs/integrations.md's library snippets run (a block is skipped only when a library it imports is missing),
+and the fixed-slot view they rely on (`crowdzoo.envs.wrappers.FixedAgentsParallelEnv`) keeps its promises."""
 
 from __future__ import annotations
 
 import ast
-import importlib.util
-import os
 import re
-import subprocess
 import sys
 from pathlib import Path
 
@@ -28,7 +24,6 @@ except ImportError:  # pragma: no cover
 
 REPO = Path(__file__).resolve().parents[2]
 PAGE = REPO / "docs" / "integrations.md"
-SNIPPET_TIMEOUT_S = 180
 
 
 def python_blocks(text: str) -> list[tuple[str, str]]:
@@ -56,14 +51,6 @@ def imported_libraries(code: str) -> list[str]:
     return sorted(n for n in names if n not in sys.stdlib_module_names and n != "crowdzoo")
 
 
-def _env() -> dict[str, str]:
-    env = dict(os.environ)
-    env.setdefault("OMP_NUM_THREADS", "1")  # torch on 2 shared cores (see conftest)
-    env.setdefault("MUJOCO_GL", "egl")
-    env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    return env
-
-
 def test_every_library_has_a_snippet():
     titles = [t for t, _ in BLOCKS]
     for lib in ("Gymnasium wrappers", "Stable-Baselines3", "rsl-rl", "skrl", "TorchRL", "SuperSuit"):
@@ -71,18 +58,15 @@ def test_every_library_has_a_snippet():
 
 
 @pytest.mark.parametrize("index", range(len(BLOCKS)), ids=lambda i: re.sub(r"\W+", "-", BLOCKS[i][0]).strip("-"))
-def test_snippet_runs(index, tmp_path):
+def test_snippet_runs(index, tmp_path, monkeypatch):
+    """Each block runs as a script would (`__name__ == "__main__"`), here in the test's process: a fresh
+    interpreter per block would spend most of the budget importing torch again (README blocks do that)."""
     title, code = BLOCKS[index]
     for lib in imported_libraries(code):
-        if importlib.util.find_spec(lib) is None:
-            pytest.skip(f"{lib} is not installed (docs/integrations.md, '{title}')")
-    script = tmp_path / f"integrations_{index + 1}.py"
-    script.write_text(code)
-    # in a scratch folder: whatever a library writes (logs, runs/) stays out of the repository
-    proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=_env(), capture_output=True, text=True,
-                          timeout=SNIPPET_TIMEOUT_S)
-    assert proc.returncode == 0, (f"docs/integrations.md block {index + 1} ('{title}') exited {proc.returncode}:\n"
-                                  f"{code}\n--- stderr ---\n{proc.stderr[-4000:]}")
+        pytest.importorskip(lib, reason=f"{lib} is not installed (docs/integrations.md, '{title}')")
+    monkeypatch.chdir(tmp_path)  # whatever a library writes (logs, runs/) stays out of the repository
+    compiled = compile(code, f"docs/integrations.md, block {index + 1} ('{title}')", "exec")
+    exec(compiled, {"__name__": "__main__"})
 
 
 # ------------------------------------------------------------------------------------------- the fixed-slot view
