@@ -49,9 +49,10 @@ class FixedAgentsParallelEnv(ParallelEnv):
     `reset` until the robot terminates or is truncated; then every slot ends with the robot's flags and `agents`
     empties. Every step returns an observation, a reward, flags and an info for every slot:
 
-    - a pedestrian slot that is not in the scene (not entered yet, or gone) observes the env's zeros (its
+    - a pedestrian slot that is not in the scene (not entered yet, or gone after its exit step) observes zeros (its
       in-scene flag, observation index 10, is 0), gets reward 0 and is neither terminated nor truncated; its
       action is dropped. A pedestrian who leaves early is therefore not terminated here: its slot stays, empty.
+      An action for a name that is not a slot raises ValueError.
     - infos are the env's with the non-numeric entries left out (`numeric_info`); an empty slot's info is {}.
 
     Spaces, `state()`, `render()` and `close()` are the env's; `env` is the wrapped env (`unwrapped` is this
@@ -91,6 +92,9 @@ class FixedAgentsParallelEnv(ParallelEnv):
     def step(self, actions: dict[str, Any]):
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
+        unknown = sorted(str(a) for a in actions if a not in self.observation_spaces)
+        if unknown:
+            raise ValueError(f"actions given for agents that are not slots of this view: {unknown[:5]}")
         live = set(self.env.agents)
         obs, rewards, terms, truncs, infos = self.env.step({a: u for a, u in actions.items() if a in live})
         slots = self.agents

@@ -132,6 +132,9 @@ def test_robot_only_view():
     assert env.agents == []
     with pytest.raises(RuntimeError, match="reset"):
         env.step({ROBOT: np.zeros(2)})
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="not slots"):
+        env.step({ROBOT: np.zeros(2), "human_0": np.zeros(2)})
     with pytest.raises(ValueError, match="robot_0"):
         FixedAgentsParallelEnv(crowdzoo.parallel_env(), agents=["human_0"])
     with pytest.raises(KeyError, match="not a possible agent"):
