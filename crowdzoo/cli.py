@@ -1,4 +1,5 @@
-"""The `crowdzoo` command line: eval, render, figure, train, data, compare, plot (and rollout, an alias of eval)."""
+"""The `crowdzoo` command line: eval, render, figure, train, data, compare, plot, benchmark (and rollout, an alias
+of eval)."""
 
 from __future__ import annotations
 
@@ -441,6 +442,73 @@ def cmd_rollout(args) -> int:
     return cmd_eval(build_parser().parse_args(["eval", "--backend", "mujoco", *args.eval_args]))
 
 
+def benchmark_eval(argv: list[str]) -> tuple[dict, str]:
+    """One cell of `crowdzoo benchmark`: ``crowdzoo eval ARGV`` in this process. Returns its ``--json`` file's
+    contents and what it printed; a failing eval raises RuntimeError with its message."""
+    import contextlib
+    import io
+
+    i = argv.index("--json")
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main(argv)
+    if rc != 0:
+        raise RuntimeError(f"crowdzoo {' '.join(argv)} exited {rc}: {err.getvalue().strip()}")
+    return json.loads(Path(argv[i + 1]).read_text()), out.getvalue()
+
+
+def cmd_benchmark(args) -> int:
+    """`crowdzoo benchmark`: the grid of docs/results.md (`crowdzoo.eval.benchmark`), resumable, on Ray workers."""
+    import tempfile
+
+    from crowdzoo.eval.benchmark import RESULTS, REPO, format_report, read_cells, run_benchmark
+
+    only = [s for part in (args.only or []) for s in part.split(",") if s]
+    cells = read_cells(Path(args.results) if args.results else RESULTS, only)
+    if not cells:
+        raise ValueError(f"no cells: no result files{' matching ' + repr(only) if only else ''} in "
+                         f"{args.results or RESULTS}")
+    if args.machine_workers < 1:
+        raise ValueError(f"--machine-workers must be >= 1, got {args.machine_workers}")
+    if args.scaling:
+        walls = {}
+        for w in (1, 2):
+            with tempfile.TemporaryDirectory(prefix="crowdzoo_scaling_") as tmp:
+                r = run_benchmark(cells, tmp, benchmark_eval, split=args.split, episodes=args.episodes, workers=w,
+                                  address=args.address if w > 1 else None, force=True, progress=not args.quiet,
+                                  data_dir=args.data_dir)
+            walls[w] = r.wall
+            print(f"{w} worker{'s' if w > 1 else ''} ({'Ray' if r.ray else 'in process'}): {r.wall:.1f} s wall, "
+                  f"{sum(c.seconds for c in r.cells):.1f} s of cell time")
+        print(f"1 -> 2 workers: {walls[1] / walls[2]:.2f}x faster ({len(cells)} cells, Ray start-up included)")
+        return 0
+    if args.out:
+        out = Path(args.out)
+    elif args.split == "test" and args.episodes is None:
+        out = RESULTS  # the full test pass: the files docs/results.md is written from
+    else:
+        out = REPO / "runs" / "benchmark" / (args.split + (f"_{args.episodes}ep" if args.episodes else ""))
+    result = run_benchmark(cells, out, benchmark_eval, split=args.split, episodes=args.episodes,
+                           workers=args.workers, address=args.address, force=args.force, progress=not args.quiet,
+                           data_dir=args.data_dir)
+    print(format_report(result, cpus_per_machine=args.machine_workers))
+    print(f"results in {out}")
+    failed = [r for r in result.cells if r.error is not None]
+    tables = REPO / "docs" / "tables.py"
+    if not args.no_tables and out.resolve() == RESULTS.resolve() and tables.is_file():
+        import importlib.util
+
+        spec = importlib.util.spec_from_file_location("crowdzoo_docs_tables", tables)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = mod
+        spec.loader.exec_module(mod)
+        mod.main([])
+        print("tables regenerated (docs/tables.py)")
+    elif not args.no_tables:
+        print("tables not regenerated: they are written from the full test run in docs/results/")
+    return 1 if failed else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from crowdzoo import __version__
 
@@ -555,6 +623,31 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--title", default=None, help="the figure's title")
     pl.add_argument("--columns", type=int, default=4, help="panels per row")
     pl.set_defaults(func=cmd_plot)
+
+    b = sub.add_parser("benchmark", help="the grid behind docs/results.md (every docs/results/*.json run), resumable, "
+                                         "in process or on Ray workers; then the tables")
+    b.add_argument("--split", default="test", choices=["val", "test"],
+                   help="test (default): the report pass behind docs/results.md, written to docs/results/; val: "
+                        "the same cells on the validation split, written to runs/benchmark/val/")
+    b.add_argument("--episodes", type=int, default=None,
+                   help="first N episodes of each cell, a quick run (written to runs/benchmark/<split>_<N>ep/)")
+    b.add_argument("--only", action="append", default=None, metavar="SUBSTRING",
+                   help="only the cells whose file name contains this (repeatable, or comma-separated)")
+    b.add_argument("--workers", type=int, default=1,
+                   help="Ray workers (a local cluster of that many CPUs; one cell per task); 1: in this process")
+    b.add_argument("--address", default=None, help="an existing Ray cluster to run the cells on")
+    b.add_argument("--out", default=None, help="where the cells' JSON and text go (default: see --split)")
+    b.add_argument("--results", default=None, help="the result files that define the cells (default docs/results)")
+    b.add_argument("--force", action="store_true", help="rerun every cell, up to date or not")
+    b.add_argument("--scaling", action="store_true",
+                   help="run the chosen cells afresh with 1 then 2 workers (into a temporary folder) and print the "
+                        "speed-up; writes no results")
+    b.add_argument("--machine-workers", type=int, default=1, metavar="W",
+                   help="workers per machine in the cluster estimate printed at the end")
+    b.add_argument("--no-tables", action="store_true", help="do not regenerate the tables")
+    b.add_argument("--data-dir", default=None, help="ETH-UCY folder (else $CROWDZOO_DATA)")
+    b.add_argument("--quiet", action="store_true", help="no progress bar")
+    b.set_defaults(func=cmd_benchmark)
 
     d = sub.add_parser("data", help="dataset tools")
     dsub = d.add_subparsers(dest="data_command", required=True)
