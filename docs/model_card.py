@@ -58,6 +58,25 @@ def legacy_command(opts: dict, meta: dict) -> str:
     return command_line("hicrowd", flags)
 
 
+def scaffold_command(opts: dict) -> str:
+    """Today's ``crowdzoo train hicrowd`` line of a scaffold run's recorded options (train.json ``options``): the
+    flags that differ from today's defaults only, so a run of the default recipe reads
+    ``crowdzoo train hicrowd --dataset D --setting S [--seed K]`` even when it was started with flags that were
+    needed then (``--eval-episodes 100`` before 100 became the default)."""
+    from crowdzoo.config import mpc_cost
+    from crowdzoo.train.hicrowd import HiCrowdTrainOptions, command_line
+
+    d = HiCrowdTrainOptions()
+    raw = HiCrowdTrainOptions(
+        algo=opts["algo"], dataset=opts["dataset"], setting=opts["setting"], lambda_follow=opts.get("lambda_follow"),
+        transitions=int(opts["transitions"]), seed=int(opts["seed"]),
+        num_envs=None if opts.get("num_envs") in (None, 4 if opts["algo"] == "sac" else 16) else int(opts["num_envs"]),
+        eval_episodes=int(opts.get("eval_episodes", d.eval_episodes)), recipe=opts.get("recipe", d.recipe),
+        prior=opts.get("prior"), prior_anchor=opts.get("prior_anchor"),
+        cost=mpc_cost(opts["cost"]) if opts.get("cost") else None, backend=opts.get("backend", d.backend))
+    return command_line(raw, raw.resolved())
+
+
 def _pre_val(dataset: str, k: int, mode: str | None) -> dict:
     """The card's entries (`crowdzoo.train.card.data_row`) of a run from before the val split, whose curve's `k`
     episodes came out of the train split (`mode` "time": from the end of each recording's train range)."""
@@ -111,6 +130,8 @@ def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str],
     elif "val" not in summary:  # a scaffold run from before the val split
         old = summary.get("heldout", {})
         summary = {**summary, **_pre_val(summary["dataset"], old.get("episodes"), old.get("mode"))}
+    else:
+        summary = {**summary, "command": scaffold_command(summary["options"])}
     ds, st = summary["dataset"], summary["setting"]
     algo = summary["label"].split()[-1]
     title = f"HiCrowd ({algo}), {DATASET_WORDS[ds]}, {SETTING_WORDS[st]}{title_extra}: `{name}.pt`"

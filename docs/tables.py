@@ -36,6 +36,7 @@ import argparse
 import hashlib
 import json
 import math
+import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -141,6 +142,8 @@ def _hicrowd_name(checkpoint: str | None, dataset: str, setting: str) -> tuple[s
     options = stem[len(prefix) + 1:] if stem.startswith(prefix + "_") else stem
     if options == "sac_goal_paper":
         return "paper", "HiCrowd, the paper's recipe (SAC, goal prior, paper cost)"
+    if re.fullmatch(r"seed\d+", options):
+        return options, f"HiCrowd, recommended recipe, seed {options[4:]} (not shipped)"
     shipped = (REPO / checkpoint).is_file()
     return options, f"HiCrowd `{options}`" + ("" if shipped else f" (`{checkpoint}`, not shipped)")
 
@@ -307,6 +310,9 @@ def readme_block(rows: list[Row]) -> str:
             parts.append(headline_table(sel, d, s))
     parts.append("95 % intervals in brackets: Wilson for SR and CR, a bootstrap over episodes for the others. The "
                  "paper's row is on its own episodes.")
+    summary = seeds_summary(rows)
+    if summary:
+        parts.append(summary)
     return "\n\n".join(parts)
 
 
@@ -380,6 +386,70 @@ def val_block(val_rows: list[Row]) -> str:
     return "\n\n".join(parts)
 
 
+def _seed_of(row: Row) -> int | None:
+    """The training seed of a HiCrowd row: "seedK" rows by name, the shipped checkpoint from its metadata."""
+    if row.name.startswith("seed"):
+        return int(row.name[4:])
+    if row.name == "recommended":
+        try:
+            from crowdzoo.checkpoint import load_checkpoint
+
+            _, meta = load_checkpoint(REPO / f"policies/hicrowd/{row.dataset}_{row.setting}.pt", kind="hicrowd")
+            return int(meta["seed"])
+        except Exception:  # noqa: BLE001 - a checkpoint without a recorded seed has no seed row
+            return None
+    return None
+
+
+def seed_rows(rows: list[Row], dataset: str, setting: str) -> dict[int, Row]:
+    """{seed: row} of the recommended recipe's seeds in one setting (kinematic, paper robot), the shipped one
+    included; empty where the shipped checkpoint has no sibling seeds."""
+    here = [r for r in rows if (r.dataset, r.setting, r.backend, r.robot) == (dataset, setting, "kinematic", "paper")
+            and r.kind == "hicrowd" and (r.name == "recommended" or r.name.startswith("seed"))]
+    out = {}
+    for r in here:
+        k = _seed_of(r)
+        if k is not None:
+            out[k] = r
+    return dict(sorted(out.items())) if len(out) > 1 else {}
+
+
+def seeds_summary(test_rows: list[Row]) -> str:
+    """One sentence: the recommended recipe's test SR over its seeds in every setting that has them."""
+    parts = []
+    for d, s in SETTINGS:
+        seeds = seed_rows(test_rows, d, s)
+        if seeds:
+            sr = [r.metrics["SR"] for r in seeds.values()]
+            parts.append(f"{DATASET_NAMES[d]} {s} {sum(sr) / len(sr):.3f} ({min(sr):.3f}–{max(sr):.3f}, "
+                         f"{len(sr)} seeds)")
+    if not parts:
+        return ""
+    return ("HiCrowd recommended, test SR over its training seeds (mean, min–max; the shipped seed is the best on "
+            "val): " + "; ".join(parts) + ".")
+
+
+def seeds_block(test_rows: list[Row], val_rows: list[Row]) -> str:
+    """The recommended recipe's seeds side by side: val (where the shipped one was chosen) and test."""
+    lines = ["| setting | seed | val SR | val NT | test SR | test NT | test FF |", "|---|---:|---:|---:|---:|---:|---:|"]
+    found = False
+    for d, s in SETTINGS:
+        test, val = seed_rows(test_rows, d, s), seed_rows(val_rows, d, s)
+        for k, r in test.items():
+            found = True
+            v = val.get(k)
+            mark = " (shipped)" if r.name == "recommended" else ""
+            lines.append(f"| {DATASET_NAMES[d]} {s} | {k}{mark} | "
+                         + (f"{_num(v.metrics['SR'], 3)} | {_num(v.metrics['NT'], 2)}" if v else "– | –") + " | "
+                         + " | ".join(_full_cell(m, r.metrics.get(m), r.ci.get(m)) for m in ("SR", "NT", "FF")) + " |")
+        if test:
+            sr = [r.metrics["SR"] for r in test.values()]
+            mean = sum(sr) / len(sr)
+            sd = math.sqrt(sum((x - mean) ** 2 for x in sr) / max(len(sr) - 1, 1))
+            lines.append(f"| {DATASET_NAMES[d]} {s} | mean ± sd | | | {mean:.3f} ± {sd:.3f} | | |")
+    return "\n".join(lines) if found else "No setting has more than one seed of the recommended recipe yet."
+
+
 def reachability_block(folder: Path) -> str:
     lines = ["| dataset | split | episodes | grid (m) | solvable by any robot with v ≤ v_max |", "|---|---|---:|---:|---:|"]
     found = False
@@ -401,6 +471,7 @@ def results_blocks(test_rows: list[Row], val_rows: list[Row], folder: Path) -> d
     blocks["backends"] = backends_block(test_rows)
     blocks["val"] = val_block(val_rows)
     blocks["reachability"] = reachability_block(folder)
+    blocks["seeds"] = seeds_block(test_rows, val_rows)
     return blocks
 
 

@@ -211,11 +211,19 @@ CLI_FIELDS = ("algo", "dataset", "setting", "lambda_follow", "transitions", "see
 
 
 def command_line(raw: HiCrowdTrainOptions, o: HiCrowdTrainOptions) -> str:
-    """The ``crowdzoo train hicrowd ...`` line of options `raw` (as given) and `o` (resolved)."""
+    """The ``crowdzoo train hicrowd ...`` line of options `raw` (as given) and `o` (resolved): the dataset and
+    setting, then only the flags whose values differ from the defaults, so the recommended recipe's line is
+    ``crowdzoo train hicrowd --dataset D --setting S [--seed K]``."""
     d = HiCrowdTrainOptions()
     base = HiCrowdTrainOptions(algo=o.algo, recipe=o.recipe).resolved()  # what the recipe alone gives
-    flags: list[tuple[str, object]] = [("--algo", o.algo), ("--dataset", o.dataset), ("--setting", o.setting),
-                                       ("--transitions", o.transitions), ("--seed", o.seed)]
+    flags: list[tuple[str, object]] = []
+    if o.algo != d.algo:
+        flags.append(("--algo", o.algo))
+    flags += [("--dataset", o.dataset), ("--setting", o.setting)]
+    if raw.transitions is not None and o.transitions != d.resolved().transitions:
+        flags.append(("--transitions", o.transitions))
+    if o.seed != d.seed:
+        flags.append(("--seed", o.seed))
     if o.recipe != d.recipe:
         flags.append(("--recipe", o.recipe))
     if raw.num_envs is not None:

@@ -393,8 +393,8 @@ def test_cli_train_runs(tmp_path, capsys):
     assert pol.meta["actor_spec"]["prior"] == "carrot"
     # the recorded command is the run's: parsed again, it gives the same options
     command = pol.meta["command"]
-    assert command.startswith("crowdzoo train hicrowd --algo sac --dataset synthetic --setting offline "
-                              "--transitions 24 --seed 0 --num-envs 2 --eval-episodes 1 --prior carrot --cost margin")
+    assert command.startswith("crowdzoo train hicrowd --dataset synthetic --setting offline "
+                              "--transitions 24 --num-envs 2 --eval-episodes 1 --prior carrot --cost margin")
     args = build_parser().parse_args(command.split()[1:])
     from crowdzoo.cli import _cost
 
@@ -559,6 +559,12 @@ def test_the_default_command_trains_the_recommended_recipe_and_paper_is_one_flag
     paper = HiCrowdTrainOptions(recipe="paper").resolved()
     assert (paper.prior, paper.prior_anchor, paper.cost) == ("goal", 0.0, MPC_COSTS["paper"])
     assert "--recipe paper" in command_line(HiCrowdTrainOptions(recipe="paper"), paper)
+    # the recommended recipe's line is the bare command, which the model cards print
+    for d, s in (("synthetic", "online"), ("eth_ucy", "offline")):
+        raw = HiCrowdTrainOptions(dataset=d, setting=s)
+        assert command_line(raw, raw.resolved()) == f"crowdzoo train hicrowd --dataset {d} --setting {s}"
+    raw = HiCrowdTrainOptions(seed=2, transitions=100_000)
+    assert command_line(raw, raw.resolved()) == "crowdzoo train hicrowd --dataset synthetic --setting online --seed 2"
     assert "--prior" not in command_line(HiCrowdTrainOptions(), rec) and "--cost" not in command_line(HiCrowdTrainOptions(), rec)
     mixed_raw = HiCrowdTrainOptions(cost=MPC_COSTS["margin"])
     assert "--cost margin" in command_line(mixed_raw, mixed_raw.resolved())
