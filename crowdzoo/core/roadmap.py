@@ -88,7 +88,9 @@ def next_waypoints(positions, goal_index, goals, nodes, dist, edges, inflation):
     """RVO2's roadmap rule: where each agent heads this step.
 
     Agent n heads for its goal when it sees it; else for the visible node j minimizing |p − node_j| +
-    dist[goal, j]; an agent that sees no node with a route to its goal falls back to its goal.
+    dist[goal, j]; an agent that sees no node with a route to its goal falls back to its goal. Sight lines keep
+    `inflation` from every edge, or the agent's own distance to the nearest edge when that is less (an agent
+    that ORCA let come nearer a wall than the inflation still sees the way on).
 
     Args:
         positions: (N, 2) m. goal_index: (N,) int, each agent's row of `goals` / `dist`.
@@ -113,7 +115,14 @@ def next_waypoints(positions, goal_index, goals, nodes, dist, edges, inflation):
         gy = goals[g, 1]
         out[n, 0] = gx
         out[n, 1] = gy
-        if segment_clear(px, py, gx, gy, edges, inflation):
+        # an agent already nearer a wall than the inflation (ORCA keeps only its radius) tests its sight lines
+        # with its own clearance, so it still sees the way out
+        clr = inflation
+        for e in range(edges.shape[0]):
+            d = _point_segment_distance(px, py, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3])
+            if d < clr:
+                clr = d
+        if segment_clear(px, py, gx, gy, edges, clr):
             continue
         for j in range(J):
             dx = nodes[j, 0] - px
@@ -124,7 +133,7 @@ def next_waypoints(positions, goal_index, goals, nodes, dist, edges, inflation):
             j = order[m]
             if not np.isfinite(cost[j]):
                 break
-            if segment_clear(px, py, nodes[j, 0], nodes[j, 1], edges, inflation):
+            if segment_clear(px, py, nodes[j, 0], nodes[j, 1], edges, clr):
                 out[n, 0] = nodes[j, 0]
                 out[n, 1] = nodes[j, 1]
                 break

@@ -344,11 +344,16 @@ class Room:
         return Layout(obstacles, start, goal)
 
     def _rim(self, rng, angle: float, obstacles) -> np.ndarray:
-        """A clear point near the crossing circle at `angle` (rad), pulled in to stay inside the room."""
+        """A clear point near the crossing circle at `angle` (rad), pulled in to stay inside the room; where a
+        table stands there, the angle wanders further with each try (up to ±0.8 rad)."""
         H = self.size / 2 - 0.7
+        tries = [0]
 
         def sample(rng):
-            p = (self.crossing_radius + rng.uniform(-0.3, 0.3)) * np.array([np.cos(angle), np.sin(angle)])
+            spread = 0.8 * min(1.0, tries[0] / 100)
+            tries[0] += 1
+            a = angle + rng.uniform(-spread, spread)
+            p = (self.crossing_radius + rng.uniform(-0.3, 0.3)) * np.array([np.cos(a), np.sin(a)])
             return np.clip(p + rng.uniform(-0.2, 0.2, 2), -H, H)
 
         return _clear_point(rng, sample, obstacles, 0.6)

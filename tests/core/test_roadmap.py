@@ -115,3 +115,11 @@ def test_batched_waypoints_equal_each_env_alone():
     for b, rm in enumerate(rms):
         alone = next_waypoints(pos[b], gi[b], goals[b], rm.nodes, rm.distances_to(goals[b]), rm.edges, rm.inflation)
         np.testing.assert_array_equal(out[b], alone)
+
+
+def test_agent_nearer_a_wall_than_the_inflation_still_sees_the_way():
+    rm = Roadmap.build([WALL], R)
+    goal = np.array([[1.0, 0.0]])
+    pos = np.array([[-0.27, 1.0], [-0.27, -1.9]])  # 0.27 m from the wall: inside the inflation, outside the radius
+    way = rm.waypoints(pos, np.repeat(goal, 2, 0))
+    np.testing.assert_allclose(way, [[-R, 2 + R], [-R, -2 - R]])
