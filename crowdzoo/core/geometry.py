@@ -261,17 +261,23 @@ def range_scan(pos, heading, edges, mask, n_beams=72, r_max=DEFAULT.world.observ
         raise ValueError("range_scan: n_beams must be positive")
     out = np.empty((B, n_beams))
     step = 2.0 * math.pi / n_beams
+    near = np.empty(edges.shape[1], np.int64)
     for b in range(B):
         px = pos[b, 0]
         py = pos[b, 1]
+        m = 0  # edges nearer than r_max: no other can be hit before r_max
+        for e in range(edges.shape[1]):
+            if mask[b, e] and _point_segment_distance(px, py, edges[b, e, 0], edges[b, e, 1], edges[b, e, 2],
+                                                      edges[b, e, 3]) < r_max:
+                near[m] = e
+                m += 1
         for k in range(n_beams):
             a = heading[b] + step * k
             dx = math.cos(a)
             dy = math.sin(a)
             best = r_max
-            for e in range(edges.shape[1]):
-                if not mask[b, e]:
-                    continue
+            for i in range(m):
+                e = near[i]
                 x0 = edges[b, e, 0]
                 y0 = edges[b, e, 1]
                 ex = edges[b, e, 2] - x0

@@ -219,3 +219,26 @@ def test_scan_is_batch_invariant():
     for b in range(5):
         e1, m1 = pack_edges([maps[b]])
         np.testing.assert_array_equal(full[b], range_scan(pos[b:b + 1], heading[b:b + 1], e1, m1, 36, 5.0)[0])
+
+
+def test_scan_equals_a_brute_force_cast():
+    rng = np.random.default_rng(1)
+    polys = [rectangle(-6, -6.2, 6, -6), rectangle(6, -6, 6.2, 6), np.array([[0.0, 0.0], [2.0, 0.5], [0.5, 2.0]]),
+             np.array([[-3.0, 1.0], [-1.0, 4.0]]), rectangle(-4, -4, -2, -3)]
+    edges = edges_array(polys)
+    pos = rng.uniform(-5, 5, (20, 2))
+    pos = pos[~point_in_obstacle(pos, polys, 0.01)]
+    heading = rng.uniform(-np.pi, np.pi, len(pos))
+    n, r_max = 90, 4.0
+    e, m = pack_edges([polys] * len(pos))
+    got = range_scan(pos, heading, e, m, n, r_max)
+    a = heading[:, None] + 2 * np.pi * np.arange(n) / n  # (B, n)
+    d = np.stack([np.cos(a), np.sin(a)], -1)[:, :, None, :]  # (B, n, 1, 2)
+    p0, ev = edges[None, None, :, :2], edges[None, None, :, 2:] - edges[None, None, :, :2]
+    w = p0 - pos[:, None, None, :]
+    den = d[..., 0] * ev[..., 1] - d[..., 1] * ev[..., 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (w[..., 0] * ev[..., 1] - w[..., 1] * ev[..., 0]) / den
+        s = (w[..., 0] * d[..., 1] - w[..., 1] * d[..., 0]) / den
+    t = np.where((den != 0) & (t >= 0) & (s >= 0) & (s <= 1), t, np.inf)
+    np.testing.assert_allclose(got, np.minimum(t.min(-1), r_max), rtol=1e-12, atol=1e-12)
