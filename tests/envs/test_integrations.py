@@ -4,7 +4,10 @@ and the fixed-slot view they rely on (`crowdzoo.envs.wrappers.FixedAgentsParalle
 from __future__ import annotations
 
 import ast
+import importlib.util
+import os
 import re
+import subprocess
 import sys
 from pathlib import Path
 
@@ -24,6 +27,7 @@ except ImportError:  # pragma: no cover
 
 REPO = Path(__file__).resolve().parents[2]
 PAGE = REPO / "docs" / "integrations.md"
+SNIPPET_TIMEOUT_S = 240
 
 
 def python_blocks(text: str) -> list[tuple[str, str]]:
@@ -57,16 +61,30 @@ def test_every_library_has_a_snippet():
         assert lib in titles, f"docs/integrations.md has no python block under '### {lib}'"
 
 
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env.setdefault("OMP_NUM_THREADS", "1")  # torch on 2 shared cores (see conftest)
+    env.setdefault("MUJOCO_GL", "egl")
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    return env
+
+
 @pytest.mark.parametrize("index", range(len(BLOCKS)), ids=lambda i: re.sub(r"\W+", "-", BLOCKS[i][0]).strip("-"))
-def test_snippet_runs(index, tmp_path, monkeypatch):
-    """Each block runs as a script would (`__name__ == "__main__"`), here in the test's process: a fresh
-    interpreter per block would spend most of the budget importing torch again (README blocks do that)."""
+def test_snippet_runs(index, tmp_path):
+    """Each block runs in a fresh interpreter, as the README's do: the libraries leave process-wide state behind
+    (`import torchrl.envs` imports mujoco before crowdzoo can pick its headless GL back end, and MuJoCo rendering
+    later in the same process aborts), so running them in the test's process would break other tests."""
     title, code = BLOCKS[index]
     for lib in imported_libraries(code):
-        pytest.importorskip(lib, reason=f"{lib} is not installed (docs/integrations.md, '{title}')")
-    monkeypatch.chdir(tmp_path)  # whatever a library writes (logs, runs/) stays out of the repository
-    compiled = compile(code, f"docs/integrations.md, block {index + 1} ('{title}')", "exec")
-    exec(compiled, {"__name__": "__main__"})
+        if importlib.util.find_spec(lib) is None:
+            pytest.skip(f"{lib} is not installed (docs/integrations.md, '{title}')")
+    script = tmp_path / f"integrations_block{index + 1}.py"
+    script.write_text(code)
+    # in a scratch folder: whatever a library writes (logs, runs/) stays out of the repository
+    proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=_env(), capture_output=True, text=True,
+                          timeout=SNIPPET_TIMEOUT_S)
+    assert proc.returncode == 0, (f"docs/integrations.md block {index + 1} ('{title}') exited {proc.returncode}:\n"
+                                  f"{code}\n--- stderr ---\n{proc.stderr[-4000:]}")
 
 
 # ------------------------------------------------------------------------------------------- the fixed-slot view
