@@ -179,16 +179,12 @@ class SARLValueNetwork(nn.Module):
             weights = self_state.new_zeros(*lead, 0)
         else:
             x = torch.cat([self_state[..., None, :].expand(*lead, K, SELF_DIM), hp], dim=-1)
-            compact = not torch.is_grad_enabled()
-            e, h, pre = self._pedestrians(x, mask, compact)  # (…, K, 100), (…, K, 50), (…, K, 100)
-            count = mask.sum(-1, keepdim=True)  # (…, 1)
-            mean = (e * mask[..., None]).sum(-2) / count.clamp(min=1.0)
-            # ψ_α([e_i, ē]): its first layer split as W_e e_i + W_ē ē, so ē is multiplied once per state
-            first = self.attention[0]
-            pre = pre + (mean @ first.weight[:, e.shape[-1]:].T + first.bias)[..., None, :]
-            # the score layer (one output) on every row: its per-row arithmetic depends on the row's place in
-            # the batch, and this keeps each row's place that of the full layout
-            hidden = self._rows(self.attention[1:-1], pre, mask, compact, self.attention[-1].in_features)
+            if torch.is_grad_enabled():
+                hidden, h = self._pedestrians_full(x, mask)
+            else:
+                hidden, h = self._pedestrians_observed(x, mask)
+            # the score layer (one output) on every row, padding included: its per-row arithmetic depends on the
+            # row's place in the batch, and this keeps every row where the full layout has it
             score = self.attention[-1](hidden).squeeze(-1)
             score = torch.where(mask > 0, score, torch.full_like(score, -1e30))
             weights = torch.softmax(score, dim=-1) * mask  # all padding -> all zero
@@ -196,31 +192,44 @@ class SARLValueNetwork(nn.Module):
         value = self.mlp3(torch.cat([self_state, crowd], dim=-1)).squeeze(-1)
         return (value, weights) if return_attention else value
 
-    def _pedestrians(self, x: "torch.Tensor", mask: "torch.Tensor", compact: bool):
-        """e_i = ψ_e(s_i), h_i = ψ_h(e_i) and W_e e_i (the attention's first layer without ē) per pedestrian row.
-
-        x: (…, K, 12) joint states, mask: (…, K). With `compact` the rows run on the observed pedestrians only and
-        padding rows are 0 (acting: observation padding is often most of the rows); otherwise on every row, as
-        training has always computed them. The observed rows are the same numbers either way, and padding rows
-        never reach the value (masked out of ē, weight exactly 0 in c)."""
-        e = self._rows(self.mlp1, x, mask, compact, self.mlp1[-2].out_features)
-        h = self._rows(self.mlp2, e, mask, compact, self.crowd_dim)
+    def _attention_bias(self, e: "torch.Tensor", mask: "torch.Tensor") -> "torch.Tensor":
+        """W_ē ē + b of ψ_α's first layer, ē the mean of e_i over the observed pedestrians. e: (…, K, 100) with
+        padding rows zeroed -> (…, 100). ψ_α([e_i, ē]) = W_e e_i + (W_ē ē + b): ē is multiplied once per state."""
+        count = mask.sum(-1, keepdim=True)  # (…, 1)
+        mean = e.sum(-2) / count.clamp(min=1.0)
         first = self.attention[0]
-        d = e.shape[-1]
-        pre = self._rows(lambda r: r @ first.weight[:, :d].T, e, mask, compact, first.out_features)
-        return e, h, pre
+        return mean @ first.weight[:, e.shape[-1]:].T + first.bias
 
-    @staticmethod
-    def _rows(f, x: "torch.Tensor", mask: "torch.Tensor", compact: bool, out: int) -> "torch.Tensor":
-        """f on the rows of x (…, K, C) -> (…, K, out); with `compact` only where mask > 0, zeros elsewhere."""
-        if not compact:
-            return f(x)
-        flat = x.reshape(-1, x.shape[-1])
-        keep = (mask.reshape(-1) > 0).nonzero().squeeze(-1)
-        y = flat.new_zeros(flat.shape[0], out)
-        if keep.numel():
-            y[keep] = f(flat[keep])
-        return y.reshape(*x.shape[:-1], out)
+    def _pedestrians_full(self, x: "torch.Tensor", mask: "torch.Tensor"):
+        """ψ_α's last hidden layer (…, K, H) and h_i = ψ_h(e_i) (…, K, 50) on every pedestrian row, padding
+        included (training: gradients flow as they always have)."""
+        e = self.mlp1(x)  # (…, K, 100)
+        h = self.mlp2(e)  # (…, K, 50)
+        first = self.attention[0]
+        pre = e @ first.weight[:, : e.shape[-1]].T + self._attention_bias(e * mask[..., None], mask)[..., None, :]
+        return self.attention[1:-1](pre), h
+
+    def _pedestrians_observed(self, x: "torch.Tensor", mask: "torch.Tensor"):
+        """The same two tensors computed on the observed rows only (acting): padding rows, often most of them, are
+        0 and never reach the value (masked out of ē, weight exactly 0 in c). Every observed row is the full
+        pass's number, bit for bit (`tests/policies/test_sarl_batched.py`)."""
+        lead, K = x.shape[:-2], x.shape[-2]
+        flat = mask.reshape(-1) > 0
+        keep = flat.nonzero().squeeze(-1)  # (M,) observed rows of the (…·K) rows
+        rows = x.reshape(-1, x.shape[-1])[keep]  # (M, 12)
+        e_c = self.mlp1(rows)  # (M, 100)
+        h_c = self.mlp2(e_c)  # (M, 50)
+
+        def scatter(y):  # (M, C) -> (…, K, C), zeros at the padding
+            out = y.new_zeros(flat.shape[0], y.shape[-1])
+            out[keep] = y
+            return out.reshape(*lead, K, y.shape[-1])
+
+        e = scatter(e_c)
+        bias = self._attention_bias(e, mask).reshape(-1, e_c.shape[-1])  # (…, 100) -> (S, 100)
+        first = self.attention[0]
+        pre_c = e_c @ first.weight[:, : e_c.shape[-1]].T + bias[keep // K]
+        return scatter(self.attention[1:-1](pre_c)), scatter(h_c)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -317,7 +326,7 @@ def greedy_action_values(model: SARLValueNetwork, obs: "torch.Tensor", actions: 
     next_obs, reward, terminal = lookahead(obs, actions, cfg, config)
     if not torch.is_grad_enabled():
         # acting: a terminal next state's V is multiplied by 0 below, so its pedestrians are left out of the
-        # compact per-pedestrian rows (`SARLValueNetwork._pedestrians`): its mask columns are zeroed
+        # observed rows (`SARLValueNetwork._pedestrians_observed`): its mask columns are zeroed
         K = (obs.shape[-1] - ROBOT_DIM) // (HUMAN_DIM + 1)
         keep = torch.ones(next_obs.shape[-1], dtype=torch.bool)
         keep[next_obs.shape[-1] - K:] = False
