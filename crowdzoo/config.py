@@ -98,6 +98,12 @@ class WorldConfig(_Config):
     """Pedestrian radius (m) used by ORCA; d_c = robot radius + human radius by default."""
     stop_speed: float = 0.05
     """Speed (m/s) under which the robot counts as stopped for the freezing frequency FF."""
+    scan_beams: int = 72
+    """Beams of the robot's range scan to r_obs, appended to its observation on map scenarios only (5° apart;
+    crowdzoo's choice, the obstacle-free datasets of HiCrowd have no scan)."""
+    roadmap_margin: float = 0.1
+    """Clearance (m) pedestrians' and the robot's roadmap routes keep beyond the agent's radius
+    (`crowdzoo.core.roadmap`: inflation = radius + margin)."""
 
 
 @dataclass(frozen=True)
@@ -116,6 +122,11 @@ class OrcaConfig(_Config):
     """Maximum speed (m/s) of online (reactive) ETH-UCY pedestrians. HiCrowd: 1.75 m/s."""
     goal_tolerance: float = 0.3
     """A pedestrian that comes this close (m) to its destination leaves the scene."""
+    time_horizon_obst: float = 2.0
+    """ORCA time horizon for static obstacles (s), RVO2's ``timeHorizonObst``. Shorter than τ = 5 s because an
+    obstacle does not reciprocate and its velocity obstacle grows with the horizon: at 2 s a pedestrian at 1 m/s
+    reacts to a wall 2 m ahead and still walks through a 1 m door or along a 3 m corridor at speed, where 5 s
+    slows it near every wall it walks beside (RVO2's examples use 5-10 s for open obstacle fields)."""
 
 
 @dataclass(frozen=True)

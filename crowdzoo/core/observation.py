@@ -1,6 +1,6 @@
 """The robot's observation: its own state, the goal and the K nearest pedestrians, all in the robot frame.
 
-Flat layout (float32 vector of length ``ROBOT_DIM + 5 * K``)::
+Flat layout (float32 vector of length ``ROBOT_DIM + 5 * K``, plus ``S`` scan beams on a map)::
 
     [0]  v            forward speed (m/s)
     [1]  omega        turn rate (rad/s)
@@ -10,11 +10,20 @@ Flat layout (float32 vector of length ``ROBOT_DIM + 5 * K``)::
     [5]  goal_y       goal position in the robot frame (m), y to the left
     [6 : 6+4K]        K humans, each (p_x, p_y, v_x, v_y) in the robot frame (m, m/s), nearest first
     [6+4K : 6+5K]     K mask entries: 1 for an observed pedestrian, 0 for padding
+    [6+5K : 6+5K+S]   map scenarios only: the range scan (m), S = ``WorldConfig.scan_beams`` (72) beams, beam k
+                      at angle 2πk/S from the heading (counterclockwise, robot frame), each the distance to the
+                      first obstacle edge (either face) or r_obs where none is within r_obs
+                      (`crowdzoo.core.geometry.range_scan`; pedestrians do not block it)
 
 Only active pedestrians within r_obs (``WorldConfig.observation_radius``) are observed, nearest first, at most
 K (``WorldConfig.max_humans_observed``). Padding rows are all zero *and* carry mask 0: every crowdzoo consumer
 (the MPC, the policies' networks, grouping) reads the mask, so padding never acts as a person standing at the
 robot — the bug of the public HiCrowd code, whose zero padding did.
+
+The scan is there exactly when the world observes one (`crowdzoo.core.world.World.scan_beams` > 0: the envs of
+the map datasets); the obstacle-free datasets keep the 6 + 5K layout, so their checkpoints work unchanged.
+`observation_dim(K, S)` gives the length and `split_observation(obs).scan` the (..., S) ranges (empty without
+a scan).
 """
 
 from __future__ import annotations
@@ -25,25 +34,30 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from crowdzoo.config import DEFAULT
+
 ROBOT_FEATURES = ("v", "omega", "cos_heading", "sin_heading", "goal_x", "goal_y")
 ROBOT_DIM = len(ROBOT_FEATURES)
 HUMAN_DIM = 4
+_DEFAULT_BEAMS = DEFAULT.world.scan_beams
 
 
-def observation_dim(max_humans: int) -> int:
-    """Length of the flat robot observation for K = `max_humans`."""
-    return ROBOT_DIM + (HUMAN_DIM + 1) * max_humans
+def observation_dim(max_humans: int, scan_beams: int = 0) -> int:
+    """Length of the flat robot observation for K = `max_humans` and S = `scan_beams` (0: no scan)."""
+    return ROBOT_DIM + (HUMAN_DIM + 1) * max_humans + scan_beams
 
 
 class RobotObservation(NamedTuple):
     """The flat observation split into its parts (views, no copies).
 
-    robot: (..., ROBOT_DIM); humans: (..., K, 4) robot-frame (p_x, p_y, v_x, v_y); mask: (..., K), 1.0 = observed.
+    robot: (..., ROBOT_DIM); humans: (..., K, 4) robot-frame (p_x, p_y, v_x, v_y); mask: (..., K), 1.0 = observed;
+    scan: (..., S) m, the range scan of a map scenario (beam k at 2πk/S from the heading), S = 0 without one.
     """
 
     robot: np.ndarray
     humans: np.ndarray
     mask: np.ndarray
+    scan: np.ndarray
 
     @property
     def goal(self) -> np.ndarray:
@@ -51,21 +65,38 @@ class RobotObservation(NamedTuple):
         return self.robot[..., 4:6]
 
 
-def split_observation(obs: np.ndarray, max_humans: int | None = None) -> RobotObservation:
-    """Split flat observations of shape (..., ROBOT_DIM + 5K) into robot, humans and mask."""
+def split_observation(obs: np.ndarray, max_humans: int | None = None, scan_beams: int | None = None
+                      ) -> RobotObservation:
+    """Split flat observations of shape (..., ROBOT_DIM + 5K + S) into robot, humans, mask and scan.
+
+    K and S are read from the length when not given: with `max_humans` given, S is the rest; with neither, the
+    layout without a scan when the length fits one (6 + 5K), else with ``WorldConfig.scan_beams`` (72) beams
+    (72 is no multiple of 5, so the two never fit the same length). Pass both for other beam counts.
+    """
     obs = np.asarray(obs)
+    D = obs.shape[-1]
     if max_humans is None:
-        rest = obs.shape[-1] - ROBOT_DIM
+        rest = D - ROBOT_DIM
+        if scan_beams is None:
+            scan_beams = 0 if rest >= 0 and rest % (HUMAN_DIM + 1) == 0 else _DEFAULT_BEAMS
+        rest -= scan_beams
         if rest < 0 or rest % (HUMAN_DIM + 1):
-            raise ValueError(f"observation of length {obs.shape[-1]} does not match ROBOT_DIM + 5K")
+            raise ValueError(f"observation of length {D} does not match ROBOT_DIM + 5K (+ {_DEFAULT_BEAMS} scan "
+                             f"beams); pass max_humans and scan_beams")
         max_humans = rest // (HUMAN_DIM + 1)
     K = max_humans
-    if obs.shape[-1] != observation_dim(K):
-        raise ValueError(f"observation of length {obs.shape[-1]}, expected {observation_dim(K)} for K={K}")
+    if scan_beams is None:
+        scan_beams = D - observation_dim(K)
+        if scan_beams < 0:
+            raise ValueError(f"observation of length {D}, expected at least {observation_dim(K)} for K={K}")
+    if D != observation_dim(K, scan_beams):
+        raise ValueError(f"observation of length {D}, expected {observation_dim(K, scan_beams)} for K={K} and "
+                         f"{scan_beams} scan beams")
     robot = obs[..., :ROBOT_DIM]
     humans = obs[..., ROBOT_DIM : ROBOT_DIM + HUMAN_DIM * K].reshape(*obs.shape[:-1], K, HUMAN_DIM)
-    mask = obs[..., ROBOT_DIM + HUMAN_DIM * K :]
-    return RobotObservation(robot, humans, mask)
+    end = ROBOT_DIM + (HUMAN_DIM + 1) * K
+    mask = obs[..., ROBOT_DIM + HUMAN_DIM * K : end]
+    return RobotObservation(robot, humans, mask, obs[..., end:])
 
 
 def world_to_robot(vectors: np.ndarray, heading: np.ndarray) -> np.ndarray:

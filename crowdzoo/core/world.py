@@ -12,8 +12,19 @@ Order of one step (all envs together, done envs frozen):
     1. the robot's (v, ω) is clipped to the limits and the humans' next state is computed from the state at t
        (humans react to the robot's pose and velocity at t, as in a simultaneous update);
     2. robot and humans move;
-    3. events: collision (centre distance < d_c to an active pedestrian), goal (within the goal radius),
-       timeout (t ≥ max_steps, a truncation). A collision at the same step as the goal counts as a collision.
+    3. events: collision (centre distance < d_c to an active pedestrian, or the robot's disc of
+       `RobotConfig.radius` overlapping an obstacle edge), goal (within the goal radius), timeout (t ≥ max_steps,
+       a truncation). A collision at the same step as the goal counts as a collision.
+
+**Maps.** An episode with `Episode.obstacles` puts its map into its env: the world holds every env's edges
+padded with a mask (``edges`` (B, E, 4) m, ``edge_mask`` (B, E), `crowdzoo.core.geometry.pack_edges`' form) and
+RVO2's processed obstacles (``obstacles``, `crowdzoo.humans.obstacles.pack_obstacles`, None while no env has a
+map), set at reset, so envs with different maps (or none) step together and env b is still computed from env b's
+rows only. Each map's arrays and roadmaps are built once and cached by its vertices (`map_data`). The robot's
+disc against an edge is a collision (`StepEvents.collision_obstacle`); the robot observes the map only through
+its range scan (`scan`, `crowdzoo.core.observation`). A batch in which no env has a map takes exactly the
+obstacle-free code path (the fused kernel of `crowdzoo.humans.reactive`), so its results are unchanged bit for
+bit.
 
 A world made with ``robot_present=False`` holds the same crowd without the robot: the behaviour does not see it
 (ORCA leaves it out of every neighbour set), the robot stays parked at its start and no robot event fires, so each
@@ -31,7 +42,9 @@ import numpy as np
 from numba import njit
 
 from crowdzoo.config import DEFAULT, Config
-from crowdzoo.core.observation import _observe_kernel, observation_dim
+from crowdzoo.core.geometry import check_clear, disc_hits_edges, edges_array, range_scan
+from crowdzoo.core.observation import ROBOT_DIM, HUMAN_DIM, _observe_kernel, observation_dim
+from crowdzoo.core.roadmap import Roadmap, next_waypoints
 from crowdzoo.core.robot import arc_batch, clip_control, limit_acceleration
 from crowdzoo.core.episode import Episode
 
@@ -60,12 +73,51 @@ class HumanBehaviour(Protocol):
         """
 
 
+class MapData:
+    """One map's per-step arrays, built once (`map_data` caches them by the map's vertices).
+
+    polygons: the map (`crowdzoo.core.geometry.as_polygons`' tuple); edges: (E, 4) m; obstacles: RVO2's processed
+    obstacles of one env (`crowdzoo.humans.obstacles.ObstacleArrays`); `roadmap(inflation)`: its visibility
+    roadmap (`crowdzoo.core.roadmap.Roadmap`) for agents of that inflation (m), built on first use.
+    """
+
+    def __init__(self, polygons: tuple[np.ndarray, ...]):
+        from crowdzoo.humans.obstacles import build_obstacles
+
+        self.polygons = polygons
+        self.edges = edges_array(polygons)
+        self.obstacles = build_obstacles(polygons)
+        self._roadmaps: dict[float, Roadmap] = {}
+
+    def roadmap(self, inflation: float) -> Roadmap:
+        key = round(float(inflation), 12)
+        if key not in self._roadmaps:
+            self._roadmaps[key] = Roadmap.build(self.polygons, float(inflation))
+        return self._roadmaps[key]
+
+
+_MAP_CACHE: dict = {}
+_MAP_CACHE_SIZE = 64
+
+
+def map_data(polygons: tuple[np.ndarray, ...]) -> MapData:
+    """The cached `MapData` of a map (as `Episode.obstacles` holds it), keyed by its vertices: the episodes of
+    one layout share one (oldest dropped beyond 64 maps)."""
+    key = tuple((v.shape, v.tobytes()) for v in polygons)
+    data = _MAP_CACHE.get(key)
+    if data is None:
+        if len(_MAP_CACHE) >= _MAP_CACHE_SIZE:
+            _MAP_CACHE.pop(next(iter(_MAP_CACHE)))
+        data = _MAP_CACHE[key] = MapData(polygons)
+    return data
+
+
 @dataclass
 class StepEvents:
     """What happened in one world step. All arrays (B,)."""
 
     collision: np.ndarray
-    """Robot–pedestrian centre distance fell below d_c (terminates)."""
+    """A collision (terminates): `collision_human` or `collision_obstacle`."""
     goal: np.ndarray
     """The robot reached its goal (terminates)."""
     timeout: np.ndarray
@@ -78,6 +130,18 @@ class StepEvents:
     """Distance the robot travelled in the step (m)."""
     active: np.ndarray
     """Envs that were stepped (not already done before the step)."""
+    collision_human: np.ndarray | None = None
+    """Robot–pedestrian centre distance fell below d_c (with the MuJoCo backend: a robot–pedestrian contact).
+    Defaults to `collision` (a world without maps)."""
+    collision_obstacle: np.ndarray | None = None
+    """The robot's disc (`RobotConfig.radius`) overlapped an obstacle edge. Defaults to all False. Both causes can
+    hold at one step."""
+
+    def __post_init__(self):
+        if self.collision_human is None:
+            self.collision_human = self.collision
+        if self.collision_obstacle is None:
+            self.collision_obstacle = np.zeros_like(self.collision)
 
     @property
     def terminated(self) -> np.ndarray:
@@ -98,10 +162,14 @@ class World:
         track_pos (B, T, N, 2), track_vel (B, T, N, 2), track_active (B, T, N): the episodes' recorded tracks
         t (B,) steps taken · max_steps (B,) · done (B,) bool
         robot_present: bool, False for a robot-free crowd (module docstring)
+        has_map (B,) bool · edges (B, E, 4) m · edge_mask (B, E) bool · obstacles: the envs' maps (module
+        docstring); maps: each env's `Episode.obstacles`
+        scan: whether `observe` appends the range scan (True / False, or None until the first reset decides:
+        True when one of its episodes has a map)
     """
 
     def __init__(self, num_envs: int, humans: HumanBehaviour, config: Config = DEFAULT, *,
-                 robot_present: bool = True):
+                 robot_present: bool = True, scan: bool | None = None):
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         if not isinstance(robot_present, (bool, np.bool_)):
@@ -114,7 +182,46 @@ class World:
         self.humans = humans
         self.num_envs = int(num_envs)
         self.episodes: list[Episode | None] = [None] * self.num_envs
+        self.scan = scan
+        """Whether `observe` appends the range scan of `WorldConfig.scan_beams` beams (`scan_beams`). None: the
+        first reset sets it, True when one of its episodes has a map. The envs set it from their dataset."""
+        B = self.num_envs
+        self.maps: list[tuple] = [()] * B
+        self._map_data: list[MapData | None] = [None] * B
+        self.has_map = np.zeros(B, bool)
+        self.edges = np.zeros((B, 0, 4))
+        self.edge_mask = np.zeros((B, 0), bool)
+        self.obstacles = None
+        self._robot_route: list = [None] * B
         self._allocate(0, 1)
+
+    @property
+    def scan_beams(self) -> int:
+        """Beams of the range scan `observe` appends (S), 0 without a scan."""
+        return int(self.config.world.scan_beams) if self.scan else 0
+
+    def map_data(self, b: int) -> MapData | None:
+        """Env b's map (`MapData`: edges, RVO2 obstacles, roadmaps), None where it has none."""
+        return self._map_data[b]
+
+    def _pack_maps(self) -> None:
+        """`edges`, `edge_mask`, `has_map` and `obstacles` from every env's map."""
+        B = self.num_envs
+        data = self._map_data
+        self.has_map = np.array([d is not None for d in data], bool)
+        E = max((d.edges.shape[0] for d in data if d is not None), default=0)
+        self.edges = np.zeros((B, E, 4))
+        self.edge_mask = np.zeros((B, E), bool)
+        for b, d in enumerate(data):
+            if d is not None:
+                self.edges[b, : d.edges.shape[0]] = d.edges
+                self.edge_mask[b, : d.edges.shape[0]] = True
+        if self.has_map.any():
+            from crowdzoo.humans.obstacles import pack_obstacles
+
+            self.obstacles = pack_obstacles([d.obstacles if d is not None else None for d in data])
+        else:
+            self.obstacles = None
 
     # ------------------------------------------------------------------ state
     def _allocate(self, N: int, T: int) -> None:
@@ -176,6 +283,18 @@ class World:
             ep.validate(collision_distance=cfg.world.collision_distance)
             if abs(ep.dt - cfg.world.dt) > 1e-12:
                 raise ValueError(f"episode {ep.name!r} has dt={ep.dt}, the world runs at dt={cfg.world.dt}")
+            if len(ep.obstacles):
+                for what, p in (("the robot start", ep.robot_start), ("the robot goal", ep.robot_goal)):
+                    try:
+                        check_clear(p, ep.obstacles, cfg.robot.radius, what, validate=False)
+                    except ValueError as err:
+                        raise ValueError(f"episode {ep.name!r}: {err} (robot radius {cfg.robot.radius} m)"
+                                         ) from None
+                if self.scan is False:
+                    raise ValueError(f"episode {ep.name!r} has a map, but this world observes no range scan (it "
+                                     f"was made for obstacle-free episodes); make the World with scan=True")
+        if self.scan is None:
+            self.scan = any(len(ep.obstacles) for ep in episodes)
         self._grow(max(ep.num_humans for ep in episodes), max(ep.num_steps for ep in episodes))
         for b, ep in zip(ids, episodes):
             n, T = ep.num_humans, ep.num_steps
@@ -199,6 +318,10 @@ class World:
             self.t[b] = 0
             self.max_steps[b] = ep.max_steps
             self.done[b] = False
+            self.maps[b] = ep.obstacles
+            self._map_data[b] = map_data(ep.obstacles) if len(ep.obstacles) else None
+            self._robot_route[b] = None
+        self._pack_maps()
         self.humans.reset(self, ids)
 
     # ------------------------------------------------------------------ dynamics
@@ -226,14 +349,15 @@ class World:
         fused = self._fused_step()
         if fused is not None:
             # One compiled call for the whole step (the inputs are checked in it, before any state changes).
-            ev_bool = np.zeros((3, B), bool)
+            ev_bool = np.zeros((5, B), bool)
             ev_float = np.zeros((3, B))
             code = fused(self, np.ascontiguousarray(robot_action), human_pref, human_override, ev_bool, ev_float)
             if code:
                 raise ValueError(_FUSED_ERRORS[code])
             return StepEvents(
                 collision=ev_bool[0], goal=ev_bool[1], timeout=ev_bool[2], min_distance=ev_float[0],
-                progress=ev_float[1], path_length=ev_float[2], active=live,
+                progress=ev_float[1], path_length=ev_float[2], active=live, collision_human=ev_bool[3],
+                collision_obstacle=ev_bool[4],
             )
         if not np.all(np.isfinite(robot_action)):
             raise ValueError("robot_action holds NaN or inf")
@@ -242,8 +366,11 @@ class World:
             control = np.zeros_like(control)  # no robot: it stays parked where the episode put it
         new_pos, new_vel, new_active = self.humans.step(self, human_pref, human_override)
         new_pose, contact = self._move_robot(control, new_pos, new_active)
+        obstacle_hit = self._obstacle_contact(new_pose)
         B = self.num_envs
         collision = np.zeros(B, bool)
+        collision_human = np.zeros(B, bool)
+        collision_obstacle = np.zeros(B, bool)
         goal = np.zeros(B, bool)
         timeout = np.zeros(B, bool)
         min_d = np.empty(B)
@@ -255,17 +382,19 @@ class World:
             np.ascontiguousarray(new_pos, dtype=np.float64), np.ascontiguousarray(new_vel, dtype=np.float64),
             np.ascontiguousarray(new_active, dtype=np.bool_),
             cfg.world.dt, cfg.world.collision_distance, cfg.world.goal_radius, self.robot_present,
-            collision, goal, timeout, min_d, progress, step_len,
+            collision, goal, timeout, min_d, progress, step_len, obstacle_hit, collision_human, collision_obstacle,
         )
         return StepEvents(
             collision=collision, goal=goal, timeout=timeout, min_distance=min_d,
-            progress=progress, path_length=step_len, active=live,
+            progress=progress, path_length=step_len, active=live, collision_human=collision_human,
+            collision_obstacle=collision_obstacle,
         )
 
     def _fused_step(self):
         """The behaviour's one-call step (`OrcaHumans.fused_step`) when this world can use it: the kinematic
-        robot (`_move_robot` not overridden by a physics backend); else None, and `step` runs its parts."""
-        if type(self)._move_robot is not World._move_robot:
+        robot (`_move_robot` not overridden by a physics backend) and no env with a map; else None, and `step`
+        runs its parts."""
+        if type(self)._move_robot is not World._move_robot or self.obstacles is not None:
             return None
         return getattr(self.humans, "fused_step", None)
 
@@ -279,6 +408,15 @@ class World:
         out = np.empty_like(self.robot_pose)
         arc_batch(self.robot_pose, control, self.config.world.dt, out)
         return out, _NO_CONTACT
+
+    def _obstacle_contact(self, new_pose: np.ndarray) -> np.ndarray:
+        """Per-env (B,) bool: the robot's disc (`RobotConfig.radius`) at `new_pose` (B, 3) overlaps an edge of
+        its env's map (`crowdzoo.core.geometry.disc_hits_edges`; False without a map or without the robot). A
+        physics backend may override it with its robot–obstacle contacts."""
+        if self.obstacles is None or not self.robot_present:
+            return np.zeros(self.num_envs, bool)
+        return disc_hits_edges(np.ascontiguousarray(new_pose[:, :2]), float(self.config.robot.radius),
+                               self.edges, self.edge_mask)
 
     # ------------------------------------------------------------------ queries
     def min_human_distance(self) -> np.ndarray:
@@ -304,11 +442,49 @@ class World:
         # `build_observation` without its argument conversions: the state arrays are C-contiguous float64 / bool
         # by construction (`_allocate`).
         K = self.config.world.max_humans_observed
-        out = np.zeros((self.num_envs, observation_dim(K)), dtype=np.float32)
+        S = self.scan_beams
+        out = np.zeros((self.num_envs, observation_dim(K, S)), dtype=np.float32)
         index = np.full((self.num_envs, K), -1, dtype=np.int64)
         _observe_kernel(self.robot_pose, self.robot_control, self.robot_goal, self.human_pos, self.human_vel,
                         self.human_active, float(self.config.world.observation_radius) ** 2, out, index)
+        if S:
+            out[:, ROBOT_DIM + (HUMAN_DIM + 1) * K:] = self.range_scan()
         return out, index
+
+    def range_scan(self) -> np.ndarray:
+        """The robot's range scan of `WorldConfig.scan_beams` beams to r_obs (`crowdzoo.core.geometry.range_scan`,
+        beam k at 2πk/S from the heading): (B, S) m, r_obs everywhere for an env without a map."""
+        cfg = self.config.world
+        return range_scan(np.ascontiguousarray(self.robot_pose[:, :2]), np.ascontiguousarray(self.robot_pose[:, 2]),
+                          self.edges, self.edge_mask, int(cfg.scan_beams), float(cfg.observation_radius))
+
+    def robot_waypoints(self, frame: str = "world") -> np.ndarray:
+        """Where the robot's roadmap route heads now: (B, 2) m, in the world frame or (``frame="robot"``) the
+        robot frame (x forward, as the observation's goal).
+
+        On a map: RVO2's roadmap rule (`crowdzoo.core.roadmap.next_waypoints`) on the map's roadmap for the robot
+        (inflation `RobotConfig.radius` + `WorldConfig.roadmap_margin`): the goal when the robot sees it, else
+        the visible node on the shortest route. Without a map: the goal. This is the route the pedestrians
+        follow on their own roadmap; the robot's ORCA baseline reads it (the route is map knowledge beyond the
+        scan, as ORCA baselines have the full state).
+        """
+        if frame not in ("world", "robot"):
+            raise ValueError(f"frame must be 'world' or 'robot', got {frame!r}")
+        out = self.robot_goal.copy()
+        infl = float(self.config.robot.radius + self.config.world.roadmap_margin)
+        for b in np.flatnonzero(self.has_map).tolist():
+            if self._robot_route[b] is None:
+                rm = self._map_data[b].roadmap(infl)
+                goal = np.ascontiguousarray(self.robot_goal[b : b + 1])
+                self._robot_route[b] = (rm, goal, np.ascontiguousarray(rm.distances_to(goal)))
+            rm, goal, dist = self._robot_route[b]
+            out[b] = next_waypoints(np.ascontiguousarray(self.robot_pose[b : b + 1, :2]), np.zeros(1, np.int64),
+                                    goal, rm.nodes, dist, rm.edges, rm.inflation)[0]
+        if frame == "robot":
+            d = out - self.robot_pose[:, :2]
+            c, s_ = np.cos(self.robot_pose[:, 2]), np.sin(self.robot_pose[:, 2])
+            out = np.stack([c * d[:, 0] + s_ * d[:, 1], -s_ * d[:, 0] + c * d[:, 1]], axis=1)
+        return out
 
 
 @njit(cache=True)
@@ -333,9 +509,10 @@ def _min_distance_batch(pose, hpos, active, out):
 @njit(cache=True)
 def _advance(pose, control_state, goal, hpos, hvel, hactive, t, max_steps, done, control, new_pose, contact,
              use_contact, new_pos, new_vel, new_active, dt, dc, goal_r, robot_present,
-             collision, goal_hit, timeout, min_d, progress, step_len):
+             collision, goal_hit, timeout, min_d, progress, step_len, obstacle_hit, coll_human, coll_obstacle):
     """Move every live env by one step in place and record its events (see `World.step`); without the robot
-    (`robot_present` False) only the time limit ends an env and min_d is inf."""
+    (`robot_present` False) only the time limit ends an env and min_d is inf. `obstacle_hit` (B,) bool: the
+    robot's disc overlaps an obstacle edge after the move (a collision too)."""
     B, N = hactive.shape
     for b in range(B):
         if done[b]:
@@ -370,8 +547,11 @@ def _advance(pose, control_state, goal, hpos, hvel, hactive, t, max_steps, done,
             continue
         m = _min_distance(pose[b], hpos[b], hactive[b])
         min_d[b] = m
-        if (contact[b] if use_contact else m < dc):
+        hit_human = contact[b] if use_contact else m < dc
+        if hit_human or obstacle_hit[b]:
             collision[b] = True
+            coll_human[b] = hit_human
+            coll_obstacle[b] = obstacle_hit[b]
         elif d1 < goal_r:
             goal_hit[b] = True
         elif t[b] >= max_steps[b]:

@@ -18,6 +18,17 @@ therefore still be hit: avoiding pedestrians is the robot's job. In a world made
 
 Maximum speed: `OrcaConfig.max_speed` for synthetic crowds, `OrcaConfig.eth_ucy_max_speed` (HiCrowd: 1.75 m/s)
 for ETH-UCY.
+
+**Maps.** In an env with a map (`crowdzoo.core.world.World.obstacles`) ORCA also avoids the static obstacles
+(RVO2's obstacle ORCA lines, time horizon `OrcaConfig.time_horizon_obst`), and since ORCA is local, each
+pedestrian follows a global route: its preferred velocity points at its next roadmap waypoint (RVO2's
+``examples/Roadmap.cpp`` rule, `crowdzoo.core.roadmap.next_waypoints`: the destination when it sees it, else
+the visible roadmap node on the shortest route), at its preferred speed; only the last leg, to the destination
+itself, slows down to arrive within a step as in open space. The roadmap is the map's for inflation human
+radius + `WorldConfig.roadmap_margin`, built once per map (`crowdzoo.core.world.map_data`), with each
+pedestrian's route lengths computed at reset. A batch in which no env has a map runs the obstacle-free fused
+step, unchanged; envs without a map in a batch that has some head straight for their destinations as before,
+bit for bit.
 """
 
 from __future__ import annotations
@@ -31,6 +42,7 @@ from crowdzoo.core.world import _advance
 
 from crowdzoo.config import DEFAULT, OrcaConfig
 from crowdzoo.core.robot import arc_batch, clip_limits
+from crowdzoo.core.roadmap import next_waypoints_batch
 from crowdzoo.humans.orca import _orca_batch_unchecked, orca_step
 
 
@@ -54,6 +66,46 @@ class OrcaHumans:
                 speed[:, :n] = self.max_speed[:, :n]
             self.entry, self.max_speed = entry, speed
 
+    def _reset_routes(self, world, env_ids: np.ndarray) -> None:
+        """Each env's roadmap and its pedestrians' route lengths (padded to every env's; see `_waypoints`)."""
+        B, N = world.num_envs, world.N
+        routes = getattr(self, "_routes", None)
+        if routes is None or len(routes) != B:
+            routes = self._routes = [None] * B
+        infl = float(world.config.world.human_radius + world.config.world.roadmap_margin)
+        for b in np.asarray(env_ids).tolist():
+            data = world.map_data(b)
+            if data is None:
+                routes[b] = None
+            else:
+                rm = data.roadmap(infl)
+                routes[b] = (rm, np.ascontiguousarray(rm.distances_to(world.human_goal[b])))
+        self._route_key = None  # repack on the next step
+
+    def _waypoints(self, world) -> np.ndarray:
+        """Where each pedestrian heads this step: (B, N, 2) m (`next_waypoints_batch` over the envs' maps)."""
+        B, N = world.num_envs, world.N
+        key = (B, N, world.edges.shape[1])
+        if self._route_key != key:
+            routes = self._routes
+            J = max((r[0].num_nodes for r in routes if r is not None), default=0)
+            nodes = np.zeros((B, J, 2))
+            count = np.zeros(B, np.int64)
+            dist = np.full((B, N, J), np.inf)
+            infl = np.ones(B)
+            for b, r in enumerate(routes):
+                if r is not None:
+                    rm, d = r
+                    nodes[b, : rm.num_nodes] = rm.nodes
+                    count[b] = rm.num_nodes
+                    dist[b, : d.shape[0], : rm.num_nodes] = d
+                    infl[b] = rm.inflation
+            self._packed_routes = (np.tile(np.arange(N, dtype=np.int64), (B, 1)), nodes, count, dist, infl)
+            self._route_key = key
+        idx, nodes, count, dist, infl = self._packed_routes
+        return next_waypoints_batch(world.human_pos, idx, world.human_goal, nodes, count, dist, world.edges,
+                                    world.edge_mask, infl)
+
     def reset(self, world, env_ids: np.ndarray) -> None:
         self._ensure(world)
         for b in env_ids:
@@ -65,6 +117,7 @@ class OrcaHumans:
         world.human_pos[env_ids] = world.track_pos[env_ids, 0]
         world.human_vel[env_ids] = world.track_vel[env_ids, 0]
         world.human_active[env_ids] = world.track_active[env_ids, 0]
+        self._reset_routes(world, env_ids)
 
     def step(self, world, pref_override, override):
         cfg = world.config
@@ -77,18 +130,24 @@ class OrcaHumans:
         radius = np.empty((B, N + 1))
         vmax = np.empty((B, N + 1))
         mask = np.empty((B, N + 1), bool)
+        on_map = getattr(world, "obstacles", None) is not None
+        targets = self._waypoints(world) if on_map else world.human_goal
+        pref_o = pref_override if has_override else np.zeros((B, N, 2))
+        over = override if has_override else np.zeros((B, N), bool)
         _prepare(
-            world.human_pos, world.human_vel, world.human_goal, world.human_pref_speed, world.human_active,
-            world.robot_pose, world.robot_control, self.max_speed, world.human_radius,
-            pref_override if has_override else np.zeros((B, N, 2)),
-            override if has_override else np.zeros((B, N), bool),
+            world.human_pos, world.human_vel, targets, world.human_pref_speed, world.human_active,
+            world.robot_pose, world.robot_control, self.max_speed, world.human_radius, pref_o, over,
             dt, cfg.robot.radius, cfg.robot.v_max, world.robot_present,
             all_pos, all_vel, all_pref, radius, vmax, mask,
         )
+        if on_map:
+            _full_speed_legs(world.human_pos, targets, world.human_goal, world.human_pref_speed, over, all_pref)
         new_vel = orca_step(
             all_pos, all_vel, all_pref, radius, vmax,
             dt=dt, neighbor_dist=self.orca.neighbor_dist, max_neighbors=self.orca.max_neighbors,
             time_horizon=self.orca.time_horizon, mask=mask,
+            obstacles=world.obstacles if on_map else None,
+            time_horizon_obst=self.orca.time_horizon_obst if on_map else None,
         )
         new_pos = np.empty((B, N, 2))
         out_vel = np.empty((B, N, 2))
@@ -197,7 +256,8 @@ def _fused_step(action, params, pref_override, override, has_override, robot_pre
     arc_batch(pose, control, dt, new_pose)
     _advance(pose, control_state, goal, hpos, hvel, hactive, t, max_steps, done, control, new_pose, ev_bool[0],
              False, new_pos, new_vel, new_active, dt, params[12], params[13], robot_present, ev_bool[0],
-             ev_bool[1], ev_bool[2], ev_float[0], ev_float[1], ev_float[2])
+             ev_bool[1], ev_bool[2], ev_float[0], ev_float[1], ev_float[2], np.zeros(B, np.bool_), ev_bool[3],
+             ev_bool[4])
     return 0
 
 
@@ -239,6 +299,23 @@ def _prepare(pos, vel, goal, pref_speed, active, robot_pose, robot_control, max_
         radius[b, N] = robot_radius
         vmax[b, N] = robot_vmax
         mask[b, N] = robot_present
+
+
+@njit(cache=True)
+def _full_speed_legs(pos, targets, goal, pref_speed, override, all_pref):
+    """Preferred velocities (B, N+1, 2) towards a roadmap node (a target that is not the destination) at the full
+    preferred speed: only the last leg slows down to arrive within a step (`_prepare`)."""
+    B, N = override.shape
+    for b in range(B):
+        for n in range(N):
+            if override[b, n] or (targets[b, n, 0] == goal[b, n, 0] and targets[b, n, 1] == goal[b, n, 1]):
+                continue
+            dx = targets[b, n, 0] - pos[b, n, 0]
+            dy = targets[b, n, 1] - pos[b, n, 1]
+            d = math.sqrt(dx * dx + dy * dy)
+            if d > 0.0:
+                all_pref[b, n, 0] = dx * pref_speed[b, n] / d
+                all_pref[b, n, 1] = dy * pref_speed[b, n] / d
 
 
 @njit(cache=True)
