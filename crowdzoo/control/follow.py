@@ -24,6 +24,16 @@ from the goal (which is fixed for the episode)::
 
 with θ the world heading (observation entries cos θ, sin θ). This equals f_world = p_0 + R(θ_0) f converted
 back with p_k, θ_k, and it needs the observation only, so it runs on a real robot too.
+
+Maps: the range scan
+--------------------
+On a map the observation carries a range scan after its usual layout, ``obs[..., 6 + 5K : 6 + 5K + beams]``:
+beam k at angle 2πk / beams counterclockwise from the heading (robot frame), its range in m, r_obs where nothing
+is hit. K is the world's (``WorldConfig.max_humans_observed``), so the length tells whether there is a scan
+(`split_scan`). `scan_points` turns the hits into robot-frame points, which the MPC (``obstacle_points`` of
+`SamplingMPC.plan`) and the space-time planner treat as static obstacles; `mpc_control` with ``world=`` and
+`plan_prior_point` (with its planner's world) do so. Observations without a scan take the same path as always,
+bit for bit.
 """
 
 from __future__ import annotations
@@ -34,7 +44,7 @@ from crowdzoo.config import FOLLOW_POINTS
 from crowdzoo.control.grouping import follow_scores
 from crowdzoo.control.mpc import SamplingMPC
 from crowdzoo.control.planner import PLANNED
-from crowdzoo.core.observation import split_observation
+from crowdzoo.core.observation import HUMAN_DIM, ROBOT_DIM, split_observation
 
 PRIOR_REACH = 0.8
 """The goal prior's point lies at most this fraction of the follow-point bound from the robot (4 m of 5 m)."""
@@ -46,6 +56,53 @@ costs little more than one that arrives, and the MPC hovers outside the goal rad
 plan drive through the goal (`docs/experiments.md`, "Carrot distance")."""
 PLAN_FEATURES = 2
 """Observation entries that the "plan" prior appends (`with_plan`): its follow point (m, robot frame)."""
+
+
+def split_scan(obs: np.ndarray, max_humans: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """The observation without its range scan and the scan itself.
+
+    Args:
+        obs: (B, 6 + 5K) or, on a map, (B, 6 + 5K + beams) robot observations, K = `max_humans`.
+        max_humans: K, the world's ``WorldConfig.max_humans_observed``.
+
+    Returns:
+        base: (B, 6 + 5K) view of `obs` (the whole of it when it is no longer: then it is an observation without a
+        scan, of its own K); ranges: (B, beams) view, m, or None without a scan.
+    """
+    obs = np.asarray(obs)
+    D = ROBOT_DIM + (HUMAN_DIM + 1) * int(max_humans)
+    if obs.shape[-1] <= D:
+        return obs, None
+    return obs[..., :D], obs[..., D:]
+
+
+def scan_points(ranges: np.ndarray, r_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """The hits of range scans as robot-frame points.
+
+    Args:
+        ranges: (B, beams) m, beam k at angle 2πk / beams counterclockwise from the heading.
+        r_max: the scan's range (m, r_obs); beams at r_max (or beyond) hit nothing.
+
+    Returns:
+        points: (B, beams, 2) m, each beam's endpoint (x forward, y left); mask: (B, beams) bool, True where the
+        beam hit something (range < r_max).
+    """
+    r = np.asarray(ranges, np.float64)
+    ang = 2.0 * np.pi * np.arange(r.shape[-1]) / r.shape[-1]
+    points = np.stack([r * np.cos(ang), r * np.sin(ang)], axis=-1)
+    mask = np.isfinite(r) & (r < float(r_max) * (1.0 - 1e-6))
+    return np.ascontiguousarray(points), mask
+
+
+def _obstacles_of(obs: np.ndarray, world) -> tuple[np.ndarray, dict]:
+    """(base observation, keyword arguments obstacle_points / obstacle_mask, empty without a scan)."""
+    if world is None:
+        return obs, {}
+    base, ranges = split_scan(obs, world.max_humans_observed)
+    if ranges is None:
+        return base, {}
+    pts, mask = scan_points(ranges, world.observation_radius)
+    return base, {"obstacle_points": pts, "obstacle_mask": mask}
 
 
 def goal_prior_point(obs, bound: float, min_distance: float = 0.0):
@@ -64,13 +121,15 @@ def goal_prior_point(obs, bound: float, min_distance: float = 0.0):
 
 
 def plan_prior_point(obs: np.ndarray, planner, bound: float) -> np.ndarray:
-    """The "plan" prior's follow point (B, 2) (m, robot frame) of robot observations (B, 6 + 5K): the space-time
-    planner's point (`crowdzoo.control.planner.SpaceTimePlanner`) where it planned one, and the carrot
+    """The "plan" prior's follow point (B, 2) (m, robot frame) of robot observations (B, 6 + 5K), or
+    (B, 6 + 5K + beams) with a range scan (K of the planner's world): the space-time planner's point
+    (`crowdzoo.control.planner.SpaceTimePlanner`, the scan's hits blocked) where it planned one, and the carrot
     (`goal_prior_point` with `CARROT_DISTANCE`) where the goal is reached within its follow time or no
     collision-free position was left."""
     obs = np.asarray(obs, np.float64)
-    parts = split_observation(obs)
-    points, status = planner.plan(parts.goal, parts.humans[..., 0:2], parts.humans[..., 2:4], parts.mask)
+    base, extra = _obstacles_of(obs, getattr(planner, "world", None))
+    parts = split_observation(base)
+    points, status = planner.plan(parts.goal, parts.humans[..., 0:2], parts.humans[..., 2:4], parts.mask, **extra)
     carrot = goal_prior_point(obs, bound, CARROT_DISTANCE)
     return np.where((status == PLANNED)[:, None], points, carrot)
 
@@ -112,12 +171,15 @@ def held_follow_point(obs: np.ndarray, anchor: np.ndarray) -> np.ndarray:
     return np.stack([g[:, 0] + c * a[:, 0] + s * a[:, 1], g[:, 1] - s * a[:, 0] + c * a[:, 1]], axis=-1)
 
 
-def mpc_control(mpc: SamplingMPC, obs: np.ndarray, follow_point: np.ndarray) -> np.ndarray:
+def mpc_control(mpc: SamplingMPC, obs: np.ndarray, follow_point: np.ndarray, world=None) -> np.ndarray:
     """One MPC control per row: track `follow_point` (B, 2, robot frame, m) among the observed pedestrians of
-    `obs` (B, 6 + 5K), warm-started from the current control. Returns (B, 2) (v m/s, ω rad/s)."""
-    parts = split_observation(np.asarray(obs, np.float64))
+    `obs` (B, 6 + 5K), warm-started from the current control. With `world` (the `WorldConfig` of the
+    observations) `obs` may carry a range scan (B, 6 + 5K + beams), whose hits are the MPC's static obstacles;
+    without it `obs` must be the plain layout. Returns (B, 2) (v m/s, ω rad/s)."""
+    base, extra = _obstacles_of(np.asarray(obs, np.float64), world)
+    parts = split_observation(base)
     return mpc.solve(follow_point, parts.humans[..., 0:2], parts.humans[..., 2:4], parts.mask > 0.5,
-                     prev_control=parts.robot[:, 0:2])
+                     prev_control=parts.robot[:, 0:2], **extra)
 
 
 def follow_term(obs: np.ndarray, config) -> np.ndarray:

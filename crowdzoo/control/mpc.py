@@ -46,6 +46,24 @@ discounted step. A plan that steps out of the pedestrian's way ends with a close
 plan that runs ahead ends with the pedestrian closing in. T = 0 leaves the cost as it was, bit for bit.
 The preset ``lookahead`` of `crowdzoo.config.MPC_COSTS` holds the tuned values.
 
+Static obstacles (crowdzoo's, for maps). The robot sees a map only through its range scan; the scan's hits
+(beam endpoints with range < r_max, robot frame; `crowdzoo.control.follow.scan_points`) are given to `plan` as
+``obstacle_points``. They add, per horizon step, a term for the *nearest* point only, d_τ = min_j ‖p_{τ+1} − s_j‖::
+
+    J_static = Σ_τ β^τ [ g(d_τ + d_c − r) + w_wall · max(0, r + δ − d_τ) ]
+
+with g the preset's per-pedestrian term above (w_s, m, w_m and "all"/"nearest" alike) and r the robot radius
+(`RobotConfig.radius`). Why this shape: a scan point is a point of a surface, not a body, so the robot touches it
+at d = r where it touches a pedestrian at d = d_c; shifting the distance by d_c − r (a pedestrian's radius) gives
+each preset its own safety semantics against a wall (collision distance r, margin m − (d_c − r)). Only the
+nearest point counts, because the scan samples surfaces: a sum would charge a wall for how many beams hit it (a
+near wall by dozens), whichever preset sums its pedestrians. The soft terms alone let a plan cross a thin wall
+(past the surface d grows again), so a steep hinge inside r + δ (`WALL_MARGIN`, `WALL_WEIGHT`) makes touching a
+wall cost more than any plan can gain. With a lookahead T > 0 the nearest point's closest approach to the
+straight continuation adds w_T β^H g(d* + d_c − r), as for pedestrians (a point does not move), without the
+hinge: heading at a wall 2 m away is a soft cost, not a collision. Without points (``obstacle_points=None``, or
+none masked in) nothing is added and every result is that of the cost above, bit for bit.
+
 Solver
 ------
 Sampling, deterministic, numba-compiled, each environment solved on its own (a batch equals single calls
@@ -94,12 +112,20 @@ from crowdzoo.core.robot import arc, wrap_scalar
 
 __all__ = [
     "SAFETY_TERMS",
+    "WALL_MARGIN",
+    "WALL_WEIGHT",
     "SamplingMPC",
     "hicrowd_arc_grid",
     "unicycle_rollout",
     "unicycle_step",
 ]
 
+WALL_MARGIN = 0.1
+"""δ (m): J_static's wall hinge bites inside robot radius + δ of a static point (crowdzoo's choice): 0.1 m covers
+the gap between scan points (a 72-beam scan is 5° apart, 0.09 m at 1 m) and one step of the horizon (v_max·dt)."""
+WALL_WEIGHT = 100.0
+"""w_wall (per m): the hinge's slope. One step 0.1 m inside it costs 10, ten times what the whole horizon can
+gain in J_follow (≤ v_max·H·dt = 1 m), so no plan that touches a wall wins (crowdzoo's choice)."""
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -317,6 +343,76 @@ def _pedestrian_term(dx, dy, d_c, margin, w_margin):
 
 
 @numba.njit(cache=True)
+def _compact_static(points, mask, sp):
+    """Copy the masked static points (S, 2) into sp (S, 2), first rows. Returns their count."""
+    n = 0
+    for k in range(points.shape[0]):
+        if mask[k]:
+            sp[n, 0] = points[k, 0]
+            sp[n, 1] = points[k, 1]
+            n += 1
+    return n
+
+
+@numba.njit(cache=True, inline="always")
+def _nearest_static(px, py, sp, ns):
+    """Distance (m) from (px, py) to the nearest of the first ns static points sp (S, 2)."""
+    best = math.inf
+    for j in range(ns):
+        dx = px - sp[j, 0]
+        dy = py - sp[j, 1]
+        dd = dx * dx + dy * dy
+        if dd < best:
+            best = dd
+    return math.sqrt(best)
+
+
+@numba.njit(cache=True, inline="always")
+def _static_term(d, d_c, margin, w_margin, st):
+    """J_static's term at distance d (m) from the nearest static point: the pedestrian term at d + shift
+    (st[0] = d_c − robot radius) plus the wall hinge st[2] · max(0, st[1] − d)."""
+    dd = d + st[0]
+    e = math.exp(d_c - dd)
+    if dd < margin:
+        e += w_margin * (margin - dd)
+    if d < st[1]:
+        e += st[2] * (st[1] - d)
+    return e
+
+
+@numba.njit(cache=True)
+def _static_lookahead(path, ctrl, sp, ns, d_c, margin, w_margin, lookahead, w_look, st):
+    """The lookahead term of the static points: the pedestrian term (without the wall hinge) at the nearest
+    point's closest approach to the robot going on straight at its last speed for `lookahead` s, times w_look."""
+    if lookahead <= 0.0 or ns == 0:
+        return 0.0
+    H = ctrl.shape[0]
+    px = path[H, 0]
+    py = path[H, 1]
+    th = path[H, 2]
+    ux = -ctrl[H - 1, 0] * math.cos(th)  # a point's velocity relative to the robot
+    uy = -ctrl[H - 1, 0] * math.sin(th)
+    uu = ux * ux + uy * uy
+    best = math.inf
+    for j in range(ns):
+        rx = sp[j, 0] - px
+        ry = sp[j, 1] - py
+        t = 0.0
+        if uu > 0.0:
+            t = min(max(-(rx * ux + ry * uy) / uu, 0.0), lookahead)
+        dx = rx + ux * t
+        dy = ry + uy * t
+        dd = dx * dx + dy * dy
+        if dd < best:
+            best = dd
+    dd = math.sqrt(best) + st[0]
+    e = math.exp(d_c - dd)
+    if dd < margin:
+        e += w_margin * (margin - dd)
+    return w_look * e
+
+
+@numba.njit(cache=True)
 def _lookahead(path, ctrl, qx, qy, vx, vy, n, d_c, nearest, margin, w_margin, lookahead, w_look):
     """The lookahead term: each pedestrian's J_safe term at its closest approach over the `lookahead` seconds
     after the horizon, the robot going on straight at its last speed and the pedestrians at constant velocity;
@@ -373,8 +469,9 @@ def _follow_smooth(path, ctrl, fx, fy, w_smooth, prev, has_prev):
 
 
 @numba.njit(cache=True)
-def _safe_from(path, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, start, safe, head, bound, cum):
-    """Continue J_safe from step `start` (partial sum `safe`), writing partial sums to cum (H,).
+def _safe_from(path, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, start, safe, head, bound, cum, sp, ns, st):
+    """Continue J_safe (+ J_static with ns > 0 static points) from step `start` (partial sum `safe`), writing
+    partial sums to cum (H,).
 
     Returns (safe, steps done): stops early, with the partial sum, once head + safe ≥ bound.
     """
@@ -391,6 +488,8 @@ def _safe_from(path, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, start,
                 s = max(s, e)
             else:
                 s += e
+        if ns > 0:
+            s += _static_term(_nearest_static(px, py, sp, ns), d_c, margin, w_margin, st)
         safe += beta_pow[t] * s
         cum[t] = safe
         if head + safe >= bound:
@@ -401,15 +500,18 @@ def _safe_from(path, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, start,
 @numba.njit(cache=True)
 def _sequence_cost(
     path, ctrl, fx, fy, qx, qy, vx, vy, n, beta_pow, d_c, nearest, margin, w_margin, lookahead, w_look, w_smooth,
-    prev, has_prev, bound, cum,
+    prev, has_prev, bound, cum, sp, ns, st,
 ):
     """J (+ w_smooth S) = (J_follow + w_smooth S) + J_safe (+ the lookahead term); +inf as soon as a partial sum
     reaches `bound`."""
     head = _follow_smooth(path, ctrl, fx, fy, w_smooth, prev, has_prev)
-    safe, done = _safe_from(path, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, 0, 0.0, head, bound, cum)
+    safe, done = _safe_from(path, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, 0, 0.0, head, bound, cum,
+                            sp, ns, st)
     if done < beta_pow.shape[0] or head + safe >= bound:
         return math.inf
     safe += _lookahead(path, ctrl, qx, qy, vx, vy, n, d_c, nearest, margin, w_margin, lookahead, w_look)
+    if ns > 0:
+        safe += _static_lookahead(path, ctrl, sp, ns, d_c, margin, w_margin, lookahead, w_look, st)
     if head + safe >= bound:
         return math.inf
     return head + safe
@@ -418,7 +520,7 @@ def _sequence_cost(
 @numba.njit(cache=True)
 def _evaluate_kernel(
     controls, follow, hp, hv, mask, prev, has_prev, dt, beta_pow, d_c, nearest, margin, w_margin, lookahead, w_look,
-    w_smooth, out,
+    w_smooth, spts, smask, st, out,
 ):
     """Full cost of given sequences controls (B, C, H, 2) -> out (B, C)."""
     B, C, H = controls.shape[0], controls.shape[1], controls.shape[2]
@@ -429,13 +531,15 @@ def _evaluate_kernel(
     vx = np.empty(K)
     vy = np.empty(K)
     cum = np.empty(H)
+    sp = np.empty((spts.shape[1], 2))
     for b in range(B):
         n = _predict(hp[b], hv[b], mask[b], dt, H, qx, qy, vx, vy)
+        ns = _compact_static(spts[b], smask[b], sp)
         for c in range(C):
             _rollout_one(controls[b, c], 0.0, 0.0, 0.0, dt, True, path)
             out[b, c] = _sequence_cost(
                 path, controls[b, c], follow[b, 0], follow[b, 1], qx, qy, vx, vy, n, beta_pow, d_c, nearest, margin,
-                w_margin, lookahead, w_look, w_smooth, prev[b], has_prev, math.inf, cum,
+                w_margin, lookahead, w_look, w_smooth, prev[b], has_prev, math.inf, cum, sp, ns, st,
             )
 
 
@@ -470,7 +574,7 @@ def _ramp(target, start, v0, w0, dv, dw, v_min, v_max, w_max, out, path, dt):
 def _solve_one(
     fx, fy, hp, hv, mask, prev, has_prev, base_ctrl, base_path, base_shared, noise, scales,
     dt, beta_pow, d_c, nearest, margin, w_margin, lookahead, w_look, w_smooth, v_min, v_max, w_max, limited, dv, dw,
-    best_ctrl, best_path,
+    spts, smask, st, best_ctrl, best_path,
 ):
     C, H = base_ctrl.shape[0], base_ctrl.shape[1]
     K = hp.shape[0]
@@ -479,6 +583,8 @@ def _solve_one(
     vx = np.empty(K)
     vy = np.empty(K)
     n = _predict(hp, hv, mask, dt, H, qx, qy, vx, vy)
+    sp = np.empty((spts.shape[0], 2))
+    ns = _compact_static(spts, smask, sp)
     cand = np.empty((H, 2))
     cand_path = np.empty((H + 1, 3))
     center = np.empty((H, 2))
@@ -496,7 +602,7 @@ def _solve_one(
             cand[t, 1] = w0
         _rollout_one(cand, 0.0, 0.0, 0.0, dt, True, cand_path)
         best = _sequence_cost(cand_path, cand, fx, fy, qx, qy, vx, vy, n, beta_pow, d_c, nearest, margin, w_margin,
-                              lookahead, w_look, w_smooth, prev, has_prev, math.inf, cum)
+                              lookahead, w_look, w_smooth, prev, has_prev, math.inf, cum, sp, ns, st)
         best_ctrl[:] = cand
         best_path[:] = cand_path
         found = True
@@ -518,10 +624,12 @@ def _solve_one(
         start = valid
         safe = cum[start - 1] if start > 0 else 0.0
         safe, done = _safe_from(c_path, qx, qy, n, beta_pow, d_c, nearest, margin, w_margin, start, safe, head, best,
-                                cum)
+                                cum, sp, ns, st)
         valid = done
         if done == H:  # not pruned; the lookahead term is ≥ 0 and needs the whole plan, so it comes after pruning
             safe += _lookahead(c_path, c_ctrl, qx, qy, vx, vy, n, d_c, nearest, margin, w_margin, lookahead, w_look)
+            if ns > 0:
+                safe += _static_lookahead(c_path, c_ctrl, sp, ns, d_c, margin, w_margin, lookahead, w_look, st)
             if head + safe < best or not found:  # (`not found`: keep the first even if it overflowed)
                 best = head + safe
                 best_ctrl[:] = c_ctrl
@@ -543,7 +651,7 @@ def _solve_one(
             else:
                 _rollout_one(cand, 0.0, 0.0, 0.0, dt, True, cand_path)
             cost = _sequence_cost(cand_path, cand, fx, fy, qx, qy, vx, vy, n, beta_pow, d_c, nearest, margin,
-                                  w_margin, lookahead, w_look, w_smooth, prev, has_prev, best, cum)
+                                  w_margin, lookahead, w_look, w_smooth, prev, has_prev, best, cum, sp, ns, st)
             if cost < best:
                 best = cost
                 best_ctrl[:] = cand
@@ -555,13 +663,13 @@ def _solve_one(
 def _solve_kernel(
     follow, hp, hv, mask, prev, has_prev, base_ctrl, base_path, base_shared, noise, scales,
     dt, beta_pow, d_c, nearest, margin, w_margin, lookahead, w_look, w_smooth, v_min, v_max, w_max, limited, dv, dw,
-    out_ctrl, out_path, out_cost,
+    spts, smask, st, out_ctrl, out_path, out_cost,
 ):
     for b in range(follow.shape[0]):
         out_cost[b] = _solve_one(
             follow[b, 0], follow[b, 1], hp[b], hv[b], mask[b], prev[b], has_prev, base_ctrl, base_path,
             base_shared, noise, scales, dt, beta_pow, d_c, nearest, margin, w_margin, lookahead, w_look, w_smooth,
-            v_min, v_max, w_max, limited, dv, dw,
+            v_min, v_max, w_max, limited, dv, dw, spts[b], smask[b], st,
             out_ctrl[b], out_path[b],
         )
 
@@ -596,6 +704,9 @@ class SamplingMPC:
         cost: the safety cost (`crowdzoo.config.MPCCost`; the presets are `crowdzoo.config.MPC_COSTS`); the
             default is the paper's J_safe.
         seed: seed of the fixed perturbation set (drawn once, here).
+        wall_margin: δ (m) of J_static's wall hinge, which bites inside robot radius + δ of a static point
+            (module docstring, "Static obstacles"); default `WALL_MARGIN`.
+        wall_weight: w_wall of that hinge, per m inside it; default `WALL_WEIGHT`.
     """
 
     def __init__(
@@ -615,6 +726,8 @@ class SamplingMPC:
         smooth_weight: float = 0.0,
         cost: MPCCost = MPC_COSTS["paper"],
         seed: int = 0,
+        wall_margin: float = WALL_MARGIN,
+        wall_weight: float = WALL_WEIGHT,
     ) -> None:
         if not isinstance(mpc, MPCConfig):
             raise TypeError(f"mpc must be an MPCConfig, got {type(mpc).__name__}")
@@ -674,6 +787,14 @@ class SamplingMPC:
         self._w_look = self.lookahead_weight * float(mpc.beta) ** H  # the lookahead term counts as step H
         self._dv = math.inf if robot.max_accel is None else float(robot.max_accel) * self.dt
         self._dw = math.inf if robot.max_yaw_accel is None else float(robot.max_yaw_accel) * self.dt
+        for name, val in (("wall_margin", wall_margin), ("wall_weight", wall_weight)):
+            if not (math.isfinite(val) and val >= 0.0):
+                raise ValueError(f"{name} must be finite and ≥ 0, got {val}")
+        self.wall_margin = float(wall_margin)
+        self.wall_weight = float(wall_weight)
+        # J_static's constants: the shift d_c − robot radius, the hinge's distance and its weight
+        self._static = np.array([float(mpc.collision_distance) - float(robot.radius),
+                                 float(robot.radius) + self.wall_margin, self.wall_weight])
 
     @property
     def num_evaluations(self) -> int:
@@ -714,6 +835,26 @@ class SamplingMPC:
             has_prev = True
         return follow, hp, hv, mask, prev, has_prev
 
+    @staticmethod
+    def _static_inputs(B, obstacle_points, obstacle_mask):
+        if obstacle_points is None:
+            if obstacle_mask is not None:
+                raise ValueError("obstacle_mask was given without obstacle_points")
+            return np.zeros((B, 0, 2)), np.zeros((B, 0), np.bool_)
+        pts = _as_float_array("obstacle_points", obstacle_points, 3, 2)
+        if pts.shape[0] != B:
+            raise ValueError(f"obstacle_points must have shape ({B}, S, 2), got {pts.shape}")
+        if obstacle_mask is None:
+            m = np.ones(pts.shape[:2], np.bool_)
+        else:
+            m = np.asarray(obstacle_mask)
+            if m.shape != pts.shape[:2]:
+                raise ValueError(f"obstacle_mask must have shape {pts.shape[:2]} (B, S), got {m.shape}")
+            m = np.ascontiguousarray(m > 0.5 if m.dtype != np.bool_ else m)
+        if not np.all(np.isfinite(pts[m])):
+            raise ValueError("obstacle_points contains NaN or inf for a masked-in point")
+        return pts, m
+
     def plan(
         self,
         follow_point: np.ndarray,
@@ -721,6 +862,9 @@ class SamplingMPC:
         human_vel: np.ndarray,
         human_mask: np.ndarray,
         prev_control: np.ndarray | None = None,
+        *,
+        obstacle_points: np.ndarray | None = None,
+        obstacle_mask: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Best control sequence, its predicted path and its cost.
 
@@ -731,6 +875,10 @@ class SamplingMPC:
             human_mask: (B, K) bool or 0/1; 0 rows are padding and never act as pedestrians (any values).
             prev_control: (B, 2) the control (v m/s, ω rad/s) applied last, tried as a warm start (and the
                 reference of the smoothness term); optional.
+            obstacle_points: (B, S, 2) static obstacle points in the robot frame (m), e.g. the range scan's hits
+                (`crowdzoo.control.follow.scan_points`); they add J_static (module docstring). None: no static
+                obstacles, the cost as without maps, bit for bit.
+            obstacle_mask: (B, S) bool or 0/1, which points are real (default all).
 
         Returns:
             controls: (B, H, 2) (v m/s, ω rad/s) within the unicycle limits.
@@ -744,6 +892,7 @@ class SamplingMPC:
                 "its current control: pass prev_control, the (B, 2) (v, ω) it applied last"
             )
         B, H = follow.shape[0], self.horizon
+        spts, smask = self._static_inputs(B, obstacle_points, obstacle_mask)
         ctrl = np.empty((B, H, 2))
         path = np.empty((B, H + 1, 3))
         cost = np.empty(B)
@@ -753,7 +902,8 @@ class SamplingMPC:
             self._noise, self._scales,
             self.dt, self._beta_pow, self._d_c, self._nearest, self.margin, self.margin_weight, self.lookahead,
             self._w_look, self.smooth_weight,
-            float(r.v_min), float(r.v_max), float(r.omega_max), r.accel_limited, self._dv, self._dw, ctrl, path, cost,
+            float(r.v_min), float(r.v_max), float(r.omega_max), r.accel_limited, self._dv, self._dw,
+            spts, smask, self._static, ctrl, path, cost,
         )
         return ctrl, path, cost
 
@@ -764,9 +914,13 @@ class SamplingMPC:
         human_vel: np.ndarray,
         human_mask: np.ndarray,
         prev_control: np.ndarray | None = None,
+        *,
+        obstacle_points: np.ndarray | None = None,
+        obstacle_mask: np.ndarray | None = None,
     ) -> np.ndarray:
         """The first control of the best plan. Same arguments as `plan`. Returns (B, 2) (v m/s, ω rad/s)."""
-        return self.plan(follow_point, human_pos, human_vel, human_mask, prev_control)[0][:, 0]
+        return self.plan(follow_point, human_pos, human_vel, human_mask, prev_control,
+                         obstacle_points=obstacle_points, obstacle_mask=obstacle_mask)[0][:, 0]
 
     def evaluate(
         self,
@@ -776,12 +930,16 @@ class SamplingMPC:
         human_vel: np.ndarray,
         human_mask: np.ndarray,
         prev_control: np.ndarray | None = None,
+        *,
+        obstacle_points: np.ndarray | None = None,
+        obstacle_mask: np.ndarray | None = None,
     ) -> np.ndarray:
         """The cost J (+ w_smooth S) of given sequences, as the solver scores them (limits not applied).
 
         Args:
             controls: (B, C, H, 2) C sequences per environment (v m/s, ω rad/s).
-            follow_point, human_pos, human_vel, human_mask, prev_control: as in `plan`.
+            follow_point, human_pos, human_vel, human_mask, prev_control, obstacle_points, obstacle_mask: as in
+                `plan`.
 
         Returns:
             (B, C) costs.
@@ -791,10 +949,11 @@ class SamplingMPC:
         if controls.shape[0] != follow.shape[0] or controls.shape[2] != self.horizon:
             raise ValueError(f"controls must have shape ({follow.shape[0]}, C, {self.horizon}, 2), got {controls.shape}")
         _check_finite("controls", controls)
+        spts, smask = self._static_inputs(follow.shape[0], obstacle_points, obstacle_mask)
         out = np.empty(controls.shape[:2])
         _evaluate_kernel(
             controls, follow, hp, hv, mask, prev, has_prev, self.dt, self._beta_pow,
             self._d_c, self._nearest, self.margin, self.margin_weight, self.lookahead, self._w_look, self.smooth_weight,
-            out,
+            spts, smask, self._static, out,
         )
         return out

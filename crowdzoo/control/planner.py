@@ -26,6 +26,12 @@ when no cell is left after the first step); callers use their own follow point f
 of `crowdzoo.policies.hicrowd` uses the carrot). A reachable set that empties between the first step and
 ``follow_time`` still gives `PLANNED`, with the point nearest the goal at its last non-empty step.
 
+Maps. The robot sees static obstacles only through its range scan; `plan` takes the scan's hits as
+``obstacle_points`` and removes every cell within `SpaceTimePlanner.obstacle_clearance` (robot radius +
+`OBSTACLE_MARGIN`) of one from every R_k, k ≥ 1, as a pedestrian that never moves. The target is still the
+reachable cell nearest the goal in a straight line: the planner is local and knows no route round a wall beyond
+its 3 s look (a policy sees only its observation); in a dead end facing the goal it waits at the wall.
+
 The defaults were chosen on ETH-UCY *train* episodes (`docs/experiments.md`, "Space-time planner"). Compiled with
 numba, deterministic, each row planned on its own (a batch equals single calls bit for bit).
 """
@@ -44,7 +50,8 @@ PLANNED, ARRIVING, BLOCKED = 0, 1, 2
 """`SpaceTimePlanner.plan` statuses: a follow point was planned; the goal is reached within ``follow_time``; no
 collision-free cell was left after the first planning step."""
 
-__all__ = ["ARRIVING", "BLOCKED", "PLANNED", "PlannerConfig", "SpaceTimePlanner", "dilate_disc", "disc_widths"]
+__all__ = ["ARRIVING", "BLOCKED", "OBSTACLE_MARGIN", "PLANNED", "PlannerConfig", "SpaceTimePlanner", "dilate_disc",
+           "disc_widths"]
 
 
 @dataclass(frozen=True)
@@ -84,6 +91,12 @@ class PlannerConfig(_Config):
                              f"({self.horizon} s)")
         return self
 
+
+OBSTACLE_MARGIN = 0.15
+"""(m) How much farther than the robot radius a planned position keeps from a static obstacle point (a range scan
+hit): the 0.15 m that `PlannerConfig.clearance` (0.65 m) keeps over d_c (0.5 m). With 0.25 + 0.15 = 0.4 m the
+blocked discs of a 72-beam scan's neighbouring hits overlap out to r_obs = 5 m (0.44 m apart there), so a wall
+seen by the scan is closed, and a 1.0 m door (0.5 m to each jamb) stays open."""
 
 REPLANNED = PlannerConfig(follow_time=1.0)
 """The planner of a follow point recomputed at every control step (`mpc-plan`, ``follow="plan"`` of
@@ -138,8 +151,37 @@ def dilate_disc(R, new, i0, i1, b0, b1, widths, prefix):
 
 
 @njit(cache=True)
-def _plan_one(pos, vel, mask, goal, R, widths, prefix, h, L, steps, dtp, r0, growth, goal_r, follow_step, out):
-    """One row: fills out[0:2] with the follow point (m, robot frame); returns (status, arrival step or −1)."""
+def _block_static(spts, smask, h, L, rs, blocked):
+    """blocked (n, n) uint8 := 1 on the cells within rs (m, strict) of a masked static point spts (S, 2) m;
+    returns whether any cell is blocked."""
+    n = blocked.shape[0]
+    blocked[:] = 0
+    rr = rs / h
+    anyb = False
+    for m in range(spts.shape[0]):
+        if not smask[m]:
+            continue
+        px = spts[m, 0] / h + L
+        py = spts[m, 1] / h + L
+        ci0 = max(int(math.floor(px - rr)), 0)
+        ci1 = min(int(math.ceil(px + rr)), n - 1)
+        cj0 = max(int(math.floor(py - rr)), 0)
+        cj1 = min(int(math.ceil(py + rr)), n - 1)
+        for i in range(ci0, ci1 + 1):
+            dx = i - px
+            for j in range(cj0, cj1 + 1):
+                dy = j - py
+                if dx * dx + dy * dy < rr * rr:
+                    blocked[i, j] = 1
+                    anyb = True
+    return anyb
+
+
+@njit(cache=True)
+def _plan_one(pos, vel, mask, goal, R, widths, prefix, h, L, steps, dtp, r0, growth, goal_r, follow_step, out,
+              blocked, has_static):
+    """One row: fills out[0:2] with the follow point (m, robot frame); returns (status, arrival step or −1).
+    With `has_static`, the cells set in blocked (n, n) are removed from every R_k, k ≥ 1."""
     n = 2 * L + 1
     r = (widths.shape[0] - 1) // 2
     R[:] = 0
@@ -173,6 +215,11 @@ def _plan_one(pos, vel, mask, goal, R, widths, prefix, h, L, steps, dtp, r0, gro
                 for j in range(cj0, cj1 + 1):
                     dy = j - py
                     if dx * dx + dy * dy < rr * rr:
+                        Rn[i, j] = 0
+        if has_static:
+            for i in range(a0, a1 + 1):
+                for j in range(b0, b1 + 1):
+                    if blocked[i, j]:
                         Rn[i, j] = 0
         ni0, ni1, nj0, nj1 = n, -1, n, -1
         hit = False
@@ -242,15 +289,18 @@ def _plan_one(pos, vel, mask, goal, R, widths, prefix, h, L, steps, dtp, r0, gro
 
 
 @njit(cache=True)
-def _plan_batch(pos, vel, mask, goal, h, L, steps, dtp, v_max, r0, growth, goal_r, follow_step, points, status):
+def _plan_batch(pos, vel, mask, goal, h, L, steps, dtp, v_max, r0, growth, goal_r, follow_step, points, status,
+                spts, smask, rs):
     n = 2 * L + 1
     sc = v_max * dtp / h
     widths = disc_widths(sc * sc)
     prefix = np.zeros(n + 1, np.int64)
     R = np.zeros((steps + 1, n, n), np.uint8)
+    blocked = np.zeros((n, n), np.uint8)
     for b in range(pos.shape[0]):
+        has_static = _block_static(spts[b], smask[b], h, L, rs, blocked) if spts.shape[1] > 0 else False
         s, _ = _plan_one(pos[b], vel[b], mask[b], goal[b], R, widths, prefix, h, L, steps, dtp, r0, growth, goal_r,
-                         follow_step, points[b])
+                         follow_step, points[b], blocked, has_static)
         status[b] = s
 
 
@@ -262,9 +312,15 @@ class SpaceTimePlanner:
     """
 
     def __init__(self, config: PlannerConfig | None = None, robot: RobotConfig = DEFAULT.robot,
-                 world: WorldConfig = DEFAULT.world):
+                 world: WorldConfig = DEFAULT.world, *, obstacle_margin: float = OBSTACLE_MARGIN):
         self.config = (config or PlannerConfig()).check()
         c = self.config
+        if not (math.isfinite(obstacle_margin) and obstacle_margin >= 0.0):
+            raise ValueError(f"obstacle_margin must be a number ≥ 0 (m), got {obstacle_margin!r}")
+        self.world = world
+        """The world constants the observations come from (K, r_obs: `crowdzoo.control.follow` reads scans)."""
+        self.obstacle_clearance = float(robot.radius) + float(obstacle_margin)
+        """(m) planned positions keep at least this far from every static point: robot radius + margin."""
         self.v_max = float(robot.v_max)
         self.goal_radius = float(world.goal_radius)
         self.steps = max(int(round(c.horizon / c.step)), 1)
@@ -272,7 +328,8 @@ class SpaceTimePlanner:
         self.half_cells = int(math.ceil(self.v_max * c.horizon / c.cell)) + 2
         """The grid spans ±half_cells cells around the robot: as far as it can drive in the horizon, and two more."""
 
-    def plan(self, goal, positions, velocities, mask) -> tuple[np.ndarray, np.ndarray]:
+    def plan(self, goal, positions, velocities, mask, *, obstacle_points=None, obstacle_mask=None
+             ) -> tuple[np.ndarray, np.ndarray]:
         """Follow points and statuses of B robots.
 
         Args:
@@ -280,6 +337,10 @@ class SpaceTimePlanner:
             positions: (B, K, 2) observed pedestrians' positions in the robot frame (m).
             velocities: (B, K, 2) their velocities in the robot frame (m/s).
             mask: (B, K) True (or 1) for an observed pedestrian; other rows are ignored.
+            obstacle_points: (B, S, 2) static obstacle points in the robot frame (m), e.g. the range scan's hits
+                (`crowdzoo.control.follow.scan_points`): cells within `obstacle_clearance` of one are blocked at
+                every planning step. None: no static obstacles (the plan as without maps, bit for bit).
+            obstacle_mask: (B, S) True (or 1) for a real point (default all).
 
         Returns:
             points (B, 2) float64, m, robot frame; status (B,) int8: `PLANNED`, `ARRIVING` or `BLOCKED` (the point is
@@ -297,9 +358,25 @@ class SpaceTimePlanner:
         for name, a in (("goal", goal), ("positions", pos[m]), ("velocities", vel[m])):  # padding rows may be junk
             if not np.all(np.isfinite(a)):
                 raise ValueError(f"plan: {name} contains NaN or inf")
+        if obstacle_points is None:
+            if obstacle_mask is not None:
+                raise ValueError("plan: obstacle_mask was given without obstacle_points")
+            spts = np.zeros((B, 0, 2))
+            smask = np.zeros((B, 0), np.bool_)
+        else:
+            spts = np.ascontiguousarray(obstacle_points, np.float64)
+            if spts.ndim != 3 or spts.shape[0] != B or spts.shape[2] != 2:
+                raise ValueError(f"plan needs obstacle_points (B, S, 2) with B = {B}, got {spts.shape}")
+            smask = (np.ones(spts.shape[:2], np.bool_) if obstacle_mask is None
+                     else np.ascontiguousarray(np.asarray(obstacle_mask) > 0.5))
+            if smask.shape != spts.shape[:2]:
+                raise ValueError(f"plan needs obstacle_mask {spts.shape[:2]} (B, S), got {smask.shape}")
+            if not np.all(np.isfinite(spts[smask])):
+                raise ValueError("plan: obstacle_points contains NaN or inf")
         c = self.config
         points = np.zeros((B, 2))
         status = np.zeros(B, np.int8)
         _plan_batch(pos, vel, m, goal, float(c.cell), self.half_cells, self.steps, float(c.step), self.v_max,
-                    float(c.clearance), float(c.growth), self.goal_radius, self.follow_step, points, status)
+                    float(c.clearance), float(c.growth), self.goal_radius, self.follow_step, points, status,
+                    spts, smask, self.obstacle_clearance)
         return points, status

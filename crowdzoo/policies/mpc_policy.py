@@ -6,7 +6,9 @@
 * **What its safety cost is** (`cost`, an `MPCCost` or a preset name of `crowdzoo.config.MPC_COSTS`): the paper's,
   the public code's nearest-pedestrian term, the margin cost, or the margin cost with a lookahead.
 
-Every combination is ``make_policy("mpc", follow=F, cost=C)``; the named baselines of `crowdzoo.policies.base`
+On maps (observations with a range scan) the scan's hits are static obstacles of the MPC's cost (J_static of
+`crowdzoo.control.mpc`) and blocked cells of the planner; the policy is local and has no global route round
+walls (it sees only its observation). Every combination is ``make_policy("mpc", follow=F, cost=C)``; the named baselines of `crowdzoo.policies.base`
 (`mpc-nearest`, `mpc-carrot`, `mpc-margin`, `mpc-lookahead`, `mpc-plan`) are presets of this one class.
 """
 
@@ -52,11 +54,14 @@ class MPCPolicy:
         pass
 
     def follow_points(self, obs: np.ndarray) -> np.ndarray:
-        """The MPC's follow points (B, 2) (m, robot frame) for robot observations `obs` (B, 6 + 5K)."""
+        """The MPC's follow points (B, 2) (m, robot frame) for robot observations `obs` (B, 6 + 5K, or
+        6 + 5K + beams with a range scan)."""
         return follow_point(self.follow, np.asarray(obs, np.float64), self.config.world.observation_radius,
                             self.planner)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """Controls (B, 2) (v m/s, ω rad/s) for robot observations `obs` (B, 6 + 5K)."""
+        """Controls (B, 2) (v m/s, ω rad/s) for robot observations `obs` (B, 6 + 5K), or (B, 6 + 5K + beams) on a
+        map: the range scan's hits are static obstacles of the MPC's cost and, with ``follow="plan"``, blocked
+        cells of the planner (`crowdzoo.control.follow`, "Maps")."""
         obs = np.asarray(obs, np.float64)
-        return mpc_control(self.mpc, obs, self.follow_points(obs))
+        return mpc_control(self.mpc, obs, self.follow_points(obs), world=self.config.world)
