@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from crowdzoo.config import DEFAULT, Config
@@ -31,6 +33,48 @@ class StraightPolicy:
         return clip_control(control, self.config.robot)
 
 
+def scan_walls(ranges: np.ndarray, r_max: float, max_gap: float) -> list[list[np.ndarray]]:
+    """Wall segments through the hits of range scans, as 2-vertex obstacles (RVO2's ``addObstacle`` walls).
+
+    Neighbouring beams (k, k + 1 mod S) that both hit, less than `max_gap` (m) apart, are joined by a segment;
+    a hit with no such neighbour becomes a short segment across its beam (the beam spacing at its range, at
+    least 5 cm), so a lone pillar still blocks.
+
+    Args:
+        ranges: (B, S) m, beam k at angle 2πk / S counterclockwise from the heading; r_max means no hit.
+        r_max: the scan's range (m).
+        max_gap: the longest segment (m) drawn between neighbouring hits.
+
+    Returns:
+        B lists of (2, 2) vertex arrays, robot frame (m).
+    """
+    r = np.asarray(ranges, np.float64)
+    S = r.shape[-1]
+    step = 2.0 * math.pi / S
+    ang = step * np.arange(S)
+    pts = np.stack([r * np.cos(ang), r * np.sin(ang)], axis=-1)  # (B, S, 2)
+    hit = np.isfinite(r) & (r < float(r_max) * (1.0 - 1e-6))
+    out = []
+    for b in range(r.shape[0]):
+        walls = []
+        joined = np.zeros(S, bool)
+        if S > 1:
+            for k in np.flatnonzero(hit[b] & np.roll(hit[b], -1)).tolist():
+                j = (k + 1) % S
+                if S == 2 and k == 1:
+                    break  # two beams: one pair
+                d = float(np.hypot(*(pts[b, j] - pts[b, k])))
+                if 1e-6 < d < max_gap:
+                    walls.append(np.array([pts[b, k], pts[b, j]]))
+                    joined[k] = joined[j] = True
+        for k in np.flatnonzero(hit[b] & ~joined).tolist():
+            half = 0.5 * max(r[b, k] * step, 0.05)
+            across = half * np.array([-math.sin(ang[k]), math.cos(ang[k])])
+            walls.append(np.array([pts[b, k] - across, pts[b, k] + across]))
+        out.append(walls)
+    return out
+
+
 class OrcaRobotPolicy:
     """The robot as an ORCA agent towards its goal (van den Berg et al., 2011), as in HiCrowd's comparison.
 
@@ -38,6 +82,16 @@ class OrcaRobotPolicy:
     robot's new holonomic velocity against the observed pedestrians, with a preferred velocity of v_max towards
     the goal. HiCrowd maps it to the unicycle: v is the norm of the velocity, ω the turning angle between the
     heading and the velocity divided by dt, both clipped to the limits (`holonomic_to_unicycle`).
+
+    Maps. A policy sees only its observation, so on a map the robot knows the walls through its range scan
+    alone (`crowdzoo.control.follow`, "Maps"): the scan's hits, joined into short wall segments (`scan_walls`,
+    neighbouring hits less than a robot diameter apart), are its ORCA step's static obstacles
+    (`crowdzoo.humans.orca.orca_step` with ``obstacles=``, RVO2's obstacle lines, ``time_horizon_obst`` of
+    `OrcaConfig` as the pedestrians use). It still aims straight at the goal: it has no global route, so a
+    wall between it and the goal (a doorway's, a dead end) can hold it until the time limit. The roadmap route
+    the pedestrians follow is map knowledge beyond the observation; an episode loop that has it (the world's
+    ``robot_waypoints("robot")``) may pass it as ``act(obs, waypoint=...)``, and the robot then aims there.
+    Observations without a scan take the obstacle-free path, bit for bit.
     """
 
     name = "orca"
@@ -48,18 +102,25 @@ class OrcaRobotPolicy:
     def reset(self, env_ids=None) -> None:
         pass
 
-    def act(self, obs: np.ndarray) -> np.ndarray:
+    def act(self, obs: np.ndarray, waypoint: np.ndarray | None = None) -> np.ndarray:
+        """Controls (B, 2) (v m/s, ω rad/s) for observations (B, 6 + 5K), or (B, 6 + 5K + beams) with a range
+        scan. `waypoint`: optional (B, 2) robot-frame points (m) to aim at instead of the goal (a route's next
+        waypoint)."""
         from crowdzoo.humans.orca import orca_step
 
         cfg = self.config
-        parts = split_observation(np.asarray(obs, np.float64))
+        obs = np.asarray(obs, np.float64)
+        K = cfg.world.max_humans_observed
+        D = 6 + 5 * K
+        ranges = obs[:, D:] if obs.shape[-1] > D else None
+        parts = split_observation(obs[:, :D] if ranges is not None else obs)
         B, K = parts.mask.shape
         pos = np.zeros((B, K + 1, 2))
         vel = np.zeros((B, K + 1, 2))
         pos[:, 1:] = parts.humans[..., 0:2]
         vel[:, 1:] = parts.humans[..., 2:4]
         vel[:, 0, 0] = parts.robot[:, 0]
-        goal = parts.goal
+        goal = parts.goal if waypoint is None else np.asarray(waypoint, np.float64).reshape(B, 2)
         dist = np.hypot(goal[:, 0], goal[:, 1])
         speed = np.minimum(cfg.robot.v_max, dist / cfg.world.dt)
         pref = np.zeros((B, K + 1, 2))
@@ -70,8 +131,15 @@ class OrcaRobotPolicy:
         vmax = np.full((B, K + 1), max(cfg.orca.max_speed, cfg.orca.eth_ucy_max_speed))
         vmax[:, 0] = cfg.robot.v_max
         mask = np.concatenate([np.ones((B, 1), bool), parts.mask > 0.5], axis=1)
+        extra = {}
+        if ranges is not None:
+            walls = scan_walls(ranges, cfg.world.observation_radius, 2.0 * cfg.robot.radius)
+            if any(walls):
+                from crowdzoo.humans.obstacles import pack_obstacles
+
+                extra = {"obstacles": pack_obstacles(walls), "time_horizon_obst": cfg.orca.time_horizon_obst}
         new = orca_step(
             pos, vel, pref, radius, vmax, dt=cfg.world.dt, neighbor_dist=cfg.orca.neighbor_dist,
-            max_neighbors=cfg.orca.max_neighbors, time_horizon=cfg.orca.time_horizon, mask=mask,
+            max_neighbors=cfg.orca.max_neighbors, time_horizon=cfg.orca.time_horizon, mask=mask, **extra,
         )[:, 0]
         return holonomic_to_unicycle(new, np.zeros(B), cfg.world.dt, cfg.robot)

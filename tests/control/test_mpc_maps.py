@@ -158,3 +158,26 @@ def test_split_scan_and_scan_points():
     pts, m = scan_points(ranges, R_OBS)
     np.testing.assert_array_equal(m, [[True, True, False, True], [False] * 4])
     np.testing.assert_allclose(pts[0, [0, 1, 3]], [[1.0, 0.0], [0.0, 2.0], [0.0, -0.5]], atol=1e-12)
+
+
+def test_orca_robot_keeps_off_a_wall_and_walls_from_the_scan():
+    from crowdzoo.policies.baselines import scan_walls
+
+    pol = make_policy("orca")
+    poses, dist = drive(pol, (0.0, 0.0, 0.0), np.array([4.0, 0.0]), WALL_ACROSS, 60)
+    assert dist.min() > RADIUS
+    walls = [np.array([[-1.0, 1.0], [12.0, 1.0]]), np.array([[12.0, -1.0], [-1.0, -1.0]])]
+    poses, dist = drive(pol, (0.0, 0.3, 0.3), np.array([8.0, -0.2]), walls, 150)
+    assert dist.min() > RADIUS
+    assert np.hypot(*(poses[-1, :2] - (8.0, -0.2))) < DEFAULT.world.goal_radius
+    # segments between neighbouring hits, a lone hit across its beam, nothing for no hit
+    ranges = np.array([[1.0, 1.0, R_OBS, 2.0, R_OBS, R_OBS, R_OBS, R_OBS]])
+    segs = scan_walls(ranges, R_OBS, 0.9)[0]
+    assert len(segs) == 2
+    np.testing.assert_allclose(segs[0], [[1.0, 0.0], [np.cos(np.pi / 4), np.sin(np.pi / 4)]], atol=1e-12)
+    np.testing.assert_allclose(segs[1].mean(axis=0), 2.0 * np.array([-1.0, 1.0]) / np.sqrt(2.0), atol=1e-12)
+    assert scan_walls(np.full((1, 8), R_OBS), R_OBS, 0.9) == [[]]
+    # no scan hits: the obstacle-free step, bit for bit
+    obs = observe((0.0, 0.0, 0.0), (0.5, 0.0), np.array([3.0, 1.0]), *pack_edges([[]]),
+                  humans=[(1.5, 0.2, -0.5, 0.0)])
+    np.testing.assert_array_equal(pol.act(obs), pol.act(obs[:, :observation_dim(K)]))
