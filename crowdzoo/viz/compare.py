@@ -50,6 +50,6 @@ def comparison_figure(runs: dict[str, EpisodeRun], episode, path, *, snapshots: 
             name=name, robot_path=run.robot_path, human_path=run.human_path, human_active=run.human_active,
             goal=np.asarray(episode.robot_goal), snapshot_steps=steps, groups=groups, dt=config.world.dt,
             outcome=run.outcome, robot_radius=config.robot.radius, human_radius=config.world.human_radius,
-            observation_radius=config.world.observation_radius,
+            observation_radius=config.world.observation_radius, obstacles=tuple(getattr(episode, "obstacles", ())),
         ))
     return trajectory_figure(panels, path, title=title or episode.name)

@@ -33,6 +33,8 @@ _ROBOT_COLOR = "#f57c00"
 _HUMAN_COLOR = "#3c78d8"
 _GOAL_COLOR = "#2ea043"
 _OBS_COLOR = "#808080"
+_OBSTACLE_COLOR = "#96969e"
+_OBSTACLE_EDGE = "#46464e"
 _GROUP_COLORS = ("#9467bd", "#17becf", "#8c564b", "#e377c2", "#bcbd22", "#283593", "#7f7f7f", "#00897b")
 _TIME_CMAP = "viridis"
 
@@ -55,6 +57,8 @@ class TrajectoryPanel:
         robot_radius: Robot radius (m) of the snapshot circles.
         human_radius: Pedestrian radius (m) of the snapshot circles; also the hull margin.
         observation_radius: r_obs (m), drawn around the robot at the snapshot times.
+        obstacles: The episode's map (`Episode.obstacles`): (M, 2) vertex arrays in m, drawn under everything,
+            polygons filled grey, 2-vertex walls as thick dark lines. Empty: no map.
     """
 
     name: str
@@ -69,6 +73,7 @@ class TrajectoryPanel:
     robot_radius: float = RobotConfig.radius
     human_radius: float = WorldConfig.human_radius
     observation_radius: float = WorldConfig.observation_radius
+    obstacles: tuple = ()
 
     def __post_init__(self) -> None:
         self.robot_path = np.asarray(self.robot_path, dtype=np.float64)
@@ -103,6 +108,14 @@ class TrajectoryPanel:
             raise ValueError(f"TrajectoryPanel.outcome must be one of {list(OUTCOMES)}, got {self.outcome!r}")
         if not (self.dt > 0):
             raise ValueError(f"TrajectoryPanel.dt must be > 0 (s), got {self.dt!r}")
+        obstacles = []
+        for k, v in enumerate(self.obstacles):
+            v = np.asarray(v, dtype=np.float64)
+            if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 2 or not np.isfinite(v).all():
+                raise ValueError(f"TrajectoryPanel.obstacles[{k}] must be a finite (M, 2) vertex array with M >= 2, "
+                                 f"got shape {v.shape}")
+            obstacles.append(v)
+        self.obstacles = tuple(obstacles)
 
     @property
     def duration(self) -> float:
@@ -182,7 +195,8 @@ def trajectory_figure(panels: list[TrajectoryPanel], path, title: str | None = N
     coloured edges, the time written beside the robot and, with `label_observed`, beside the pedestrians
     inside its observation circle), the observation circle r_obs and the pedestrian groups (translucent
     convex hulls, see `group_hull`) at those steps, the start (square) and the goal (star). The panel title
-    gives the method and the outcome; a collision is marked with a red cross.
+    gives the method and the outcome; a collision is marked with a red cross. A map (`TrajectoryPanel.obstacles`)
+    is drawn under everything.
 
     Args:
         panels: One `TrajectoryPanel` per method, drawn left to right.
@@ -218,6 +232,11 @@ def trajectory_figure(panels: list[TrajectoryPanel], path, title: str | None = N
     norm = Normalize(0.0, max(max(p.duration for p in panels), 1e-9))
 
     for ax, p in zip(axes, panels):
+        for v in p.obstacles:  # the map, under everything
+            if len(v) == 2:
+                ax.plot(v[:, 0], v[:, 1], color=_OBSTACLE_EDGE, lw=3.0, solid_capstyle="butt", zorder=0.5)
+            else:
+                ax.add_patch(Polygon(v, closed=True, fc=_OBSTACLE_COLOR, ec=_OBSTACLE_EDGE, lw=0.8, zorder=0.5))
         t_steps = np.arange(len(p.robot_path)) * p.dt
         # Pedestrians' paths: segments between consecutive active steps.
         hp, ha = p.human_path, p.human_active
@@ -289,6 +308,8 @@ def trajectory_figure(panels: list[TrajectoryPanel], path, title: str | None = N
     ]
     if any(p.groups for p in panels):
         handles.append(Patch(fc=_GROUP_COLORS[0], alpha=0.3, label="group"))
+    if any(p.obstacles for p in panels):
+        handles.append(Patch(fc=_OBSTACLE_COLOR, ec=_OBSTACLE_EDGE, label="obstacle"))
     fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 4 * len(panels)),
                fontsize=7, frameon=False)
     if title:

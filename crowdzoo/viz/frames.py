@@ -10,7 +10,10 @@ The world → pixel map is fixed by the world extent (``FrameData.extent``) and 
 both axes (no distortion), y pointing up and the extent centred in the image. Pass the same extent to every
 frame of an episode so that a video does not jump; `world_to_pixel` exposes the same map.
 
-What is drawn, bottom to top: white background with a light metre grid, pedestrians' past paths (optional),
+What is drawn, bottom to top: white background with a light metre grid, the map (``FrameData.obstacles``:
+filled grey polygons with a dark outline, 2-vertex walls as thick dark lines), the robot's range scan (optional,
+``render_frame(show_scan=True)``: a translucent red ray per beam to its hit, a dot on each hit), pedestrians' past
+paths (optional),
 the robot's observation circle r_obs (dashed grey), the goal (translucent green disc of the goal radius plus a
 green star), the robot's trail, the pedestrians (discs coloured by group, a gold halo where the robot observes
 them, a velocity tick each; inactive pedestrians are not drawn), the robot (orange disc with a dark heading
@@ -26,7 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-__all__ = ["FrameData", "FrameStyle", "render_frame", "world_to_pixel", "fit_extent", "DEFAULT_STYLE"]
+from crowdzoo.config import DEFAULT
+
+__all__ = ["FrameData", "FrameStyle", "render_frame", "world_to_pixel", "fit_extent", "map_extent", "DEFAULT_STYLE"]
 
 Color = tuple[int, int, int]
 
@@ -66,6 +71,10 @@ class FrameData:
         observed: Optional mask of the pedestrians the robot observes (drawn with a halo). Shape: (N,), bool.
         time: Episode time (s), written in the top-left corner.
         extent: World window (xmin, xmax, ymin, ymax) in m; None fits the content (see `fit_extent`).
+        obstacles: The map, `Episode.obstacles`: (M, 2) vertex arrays in m, M ≥ 3 a counterclockwise polygon
+            (drawn filled), M = 2 a wall segment (a thick line). Empty: no map.
+        scan: Optional range scan of the robot (as in its observation): (S,) ranges in m, beam k at angle 2πk/S
+            from the heading; ``render_frame(show_scan=True)`` draws it, computing it from `obstacles` when None.
     """
 
     robot_pose: np.ndarray
@@ -83,6 +92,8 @@ class FrameData:
     observed: np.ndarray | None = None
     time: float = 0.0
     extent: tuple[float, float, float, float] | None = None
+    obstacles: tuple = ()
+    scan: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.robot_pose = _as_float(self.robot_pose, "robot_pose", (3,))
@@ -113,6 +124,18 @@ class FrameData:
         self.time = float(self.time)
         if self.extent is not None:
             self.extent = _check_extent(self.extent, "FrameData.extent")
+        obstacles = []
+        for k, v in enumerate(self.obstacles):
+            v = np.asarray(v, dtype=np.float64)
+            if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 2 or not np.isfinite(v).all():
+                raise ValueError(f"FrameData.obstacles[{k}] must be a finite (M, 2) vertex array with M >= 2, got "
+                                 f"shape {v.shape}")
+            obstacles.append(v)
+        self.obstacles = tuple(obstacles)
+        if self.scan is not None:
+            self.scan = np.asarray(self.scan, dtype=np.float64)
+            if self.scan.ndim != 1 or self.scan.size == 0:
+                raise ValueError(f"FrameData.scan must have shape (S,) (one range per beam), got {self.scan.shape}")
 
 
 @dataclass(frozen=True)
@@ -148,6 +171,15 @@ class FrameStyle:
     text: Color = (60, 60, 60)
     line_px: float = 1.6
     """Width (px) of thin lines: velocity ticks, observation circle, human trails."""
+    obstacle: Color = (150, 150, 158)
+    """Fill of the map's polygons."""
+    obstacle_edge: Color = (70, 70, 78)
+    """Outline of the polygons and colour of the wall segments."""
+    wall_width: float = 0.1
+    """Drawn thickness (m) of a 2-vertex wall segment (at least 3 px)."""
+    scan: Color = (220, 50, 47)
+    scan_opacity: float = 0.3
+    """Opacity of the scan rays; their hit dots are drawn opaque."""
 
 
 DEFAULT_STYLE = FrameStyle()
@@ -210,8 +242,8 @@ def world_to_pixel(xy: np.ndarray, extent, size=(480, 480)) -> np.ndarray:
 
 
 def fit_extent(snap: FrameData, margin: float = 0.5) -> tuple[float, float, float, float]:
-    """The world window that shows the robot with its observation circle, the goal, the robot's trail and the
-    active pedestrians (and their trails), plus `margin` metres around."""
+    """The world window that shows the robot with its observation circle, the goal, the robot's trail, the
+    active pedestrians (and their trails) and the map, plus `margin` metres around."""
     x, y = snap.robot_pose[0], snap.robot_pose[1]
     r = snap.observation_radius
     pts = [np.array([[x - r, y - r], [x + r, y + r]]), snap.goal[None], snap.trail,
@@ -219,6 +251,7 @@ def fit_extent(snap: FrameData, margin: float = 0.5) -> tuple[float, float, floa
     if snap.human_trails is not None:
         ht = snap.human_trails.reshape(-1, 2)
         pts.append(ht[np.isfinite(ht).all(axis=1)])
+    pts += list(snap.obstacles)
     allp = np.concatenate([p for p in pts if len(p)], axis=0)
     allp = allp[np.isfinite(allp).all(axis=1)]
     pad = margin + max(snap.robot_radius, snap.human_radius, snap.goal_radius)
@@ -438,8 +471,31 @@ def _star(center: np.ndarray, r_out: float, r_in: float) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------------------------
 
 
+def map_extent(obstacles, margin: float = 0.5) -> tuple[float, float, float, float] | None:
+    """The bounding box (xmin, xmax, ymin, ymax) m of a map's vertices plus `margin`, None for no obstacles: to
+    widen an episode's drawing window so the whole map shows."""
+    verts = [np.asarray(v, dtype=np.float64).reshape(-1, 2) for v in obstacles]
+    if not verts:
+        return None
+    allv = np.concatenate(verts, axis=0)
+    lo, hi = allv.min(axis=0) - margin, allv.max(axis=0) + margin
+    return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
+
+
+def _scan_of(snap: FrameData) -> np.ndarray:
+    """The snapshot's scan ranges (S,) m: `FrameData.scan`, or computed from its map with
+    `crowdzoo.core.geometry.range_scan` (``WorldConfig.scan_beams`` beams to its observation radius)."""
+    if snap.scan is not None:
+        return snap.scan
+    from crowdzoo.core.geometry import edges_array, range_scan
+
+    edges = edges_array(snap.obstacles)[None]
+    return range_scan(snap.robot_pose[None, :2].copy(), snap.robot_pose[2:3].copy(), edges,
+                      np.ones(edges.shape[:2], bool), int(DEFAULT.world.scan_beams), snap.observation_radius)[0]
+
+
 def render_frame(snap: FrameData, *, size=(480, 480), view_radius: float | None = None,
-                 style: FrameStyle = DEFAULT_STYLE) -> np.ndarray:
+                 style: FrameStyle = DEFAULT_STYLE, show_scan: bool = False) -> np.ndarray:
     """Rasterise one episode snapshot.
 
     Args:
@@ -448,6 +504,8 @@ def render_frame(snap: FrameData, *, size=(480, 480), view_radius: float | None 
         view_radius: If given (m), a robot-centred window of half-width `view_radius` replaces ``snap.extent``
             (a follow camera). Otherwise ``snap.extent`` is used, or the content is fitted (`fit_extent`).
         style: Colours and pixel sizes.
+        show_scan: Draw the robot's range scan: ``snap.scan``, or (when None) the scan of ``snap.obstacles``
+            from the robot's pose. Nothing is drawn for a snapshot without either.
 
     Returns:
         The frame. Shape: (height, width, 3), uint8 RGB.
@@ -488,6 +546,28 @@ def render_frame(snap: FrameData, *, size=(480, 480), view_radius: float | None 
         img[:, cols] = st.grid
         img[rows, :] = st.grid
 
+    # The map, under everything that moves: filled polygons with an outline, walls as thick lines.
+    edge_r = max(0.6, 0.5 * st.line_px)
+    for v in snap.obstacles:
+        vp = to_px(v)
+        if len(v) == 2:
+            cv.stamp(_segment_samples(vp[:1], vp[1:], 0.5), max(1.5, 0.5 * st.wall_width * scale), st.obstacle_edge)
+        else:
+            cv.fill_polygon(vp, st.obstacle)
+            closed = np.concatenate([vp, vp[:1]], axis=0)
+            cv.stamp(_polyline_samples(closed, 0.5), edge_r, st.obstacle_edge)
+
+    robot_px = to_px(snap.robot_pose[:2])
+    if show_scan and (snap.scan is not None or snap.obstacles):
+        ranges = _scan_of(snap)
+        ang = snap.robot_pose[2] + 2.0 * np.pi * np.arange(len(ranges)) / len(ranges)
+        ends = snap.robot_pose[None, :2] + ranges[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        ends_px = to_px(ends)
+        cv.stamp(_segment_samples(np.repeat(robot_px[None], len(ends), 0), ends_px, 0.5), 0.5 * thin, st.scan,
+                 st.scan_opacity)
+        hit = ranges < snap.observation_radius * (1.0 - 1e-6)
+        cv.stamp(ends_px[hit], max(1.5, thin), st.scan)
+
     active = snap.human_active
     n = len(active)
     if snap.human_labels is not None and len(st.group_colors):
@@ -504,7 +584,6 @@ def render_frame(snap: FrameData, *, size=(480, 480), view_radius: float | None 
         pts, who = _polyline_samples(to_px(snap.human_trails), 0.6, return_ids=True)
         cv.stamp(pts, 0.8 * thin, fills, st.human_trail_opacity, colour_of=colour_id[who] + 1)
 
-    robot_px = to_px(snap.robot_pose[:2])
     # Observation circle r_obs, dashed.
     r_obs = snap.observation_radius * scale
     if r_obs > 1.0:
