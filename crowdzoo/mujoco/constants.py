@@ -97,10 +97,27 @@ def human_contact_sensor(i: int) -> str:
 HUMAN_HEIGHT = 1.7
 """Pedestrian cylinder height (m), an adult's height."""
 
+OBSTACLE_BODY = "obstacles"
+"""The static body (no joint) that holds the map's geoms."""
+OBSTACLE_CONTACT_SENSOR = "robot_contact_obstacles"
+"""Name of the contact sensor between the robot chassis and any geom of `OBSTACLE_BODY`."""
+
+
+def obstacle_geom(k: int, e: int) -> str:
+    """Name of the box of edge e of obstacle k of the map."""
+    return f"obstacle_{k}_edge_{e}"
+
+
+OBSTACLE_HEIGHT = 1.0
+"""Height (m) of the map's boxes, floor to top."""
+OBSTACLE_THICKNESS = 0.01
+"""Thickness (m) of the box of one edge: a polygon's box lies inside the polygon with its outer face on the edge
+(exact), a wall segment's box is centred on the segment (so it is touched 5 mm early)."""
+
 # --- collision filtering (contype / conaffinity bits) ----------------------------------------------------
 # Two geoms collide when (contype_a & conaffinity_b) or (contype_b & conaffinity_a) is non-zero.
-# floor ↔ wheels/casters, chassis ↔ pedestrians; nothing else (no pedestrian–pedestrian, pedestrian–floor,
-# chassis–floor or wheel–pedestrian contacts).
+# floor ↔ wheels/casters, chassis ↔ pedestrians, chassis ↔ obstacles; nothing else (no pedestrian–pedestrian,
+# pedestrian–floor, pedestrian–obstacle, chassis–floor or wheel–pedestrian contacts).
 BIT_FLOOR = 1
 BIT_ROLLING = 2
 """Wheels and casters."""
@@ -110,6 +127,10 @@ FLOOR_CONTYPE, FLOOR_CONAFFINITY = BIT_FLOOR, BIT_ROLLING
 ROLLING_CONTYPE, ROLLING_CONAFFINITY = BIT_ROLLING, BIT_FLOOR
 CHASSIS_CONTYPE, CHASSIS_CONAFFINITY = BIT_CHASSIS, BIT_HUMAN
 HUMAN_CONTYPE, HUMAN_CONAFFINITY = BIT_HUMAN, BIT_CHASSIS
+BIT_OBSTACLE = 16
+OBSTACLE_CONTYPE, OBSTACLE_CONAFFINITY = BIT_OBSTACLE, BIT_CHASSIS
+"""The map's boxes touch the chassis only (chassis contype & their conaffinity): pedestrians pass through them in
+MuJoCo, as ORCA already keeps them out, and the wheels never reach them."""
 
 # --- documented physical parameters (checked against the compiled model by build_scene) -----------------
 WHEEL_RADIUS = 0.08

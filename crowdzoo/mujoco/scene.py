@@ -9,10 +9,14 @@
 * adds one contact sensor per pedestrian between the robot chassis and that pedestrian's geom, reporting
   (found, normal force, two tangential forces) of the strongest contact, so the simulation reads every
   robot–pedestrian contact of a physics step without walking `data.contact` in Python;
+* turns the episode's map (``obstacles``, `Episode.obstacles`) into static geoms of one jointless body
+  (`constants.OBSTACLE_BODY`): one box of `constants.OBSTACLE_THICKNESS` and `constants.OBSTACLE_HEIGHT` per
+  edge, lying inside its polygon with its outer face on the edge (a wall segment's box centred on it), plus one
+  contact sensor between the chassis and that body, so a robot–obstacle contact is read as the pedestrians' are;
 * sets the physics time step.
 
-Collision filtering (contype/conaffinity, see `constants`): floor ↔ wheels/casters and chassis ↔ pedestrians
-only. There are no pedestrian–pedestrian or pedestrian–floor contacts, and since the chassis stands 4 cm above
+Collision filtering (contype/conaffinity, see `constants`): floor ↔ wheels/casters, chassis ↔ pedestrians and
+chassis ↔ obstacles only. There are no pedestrian–pedestrian or pedestrian–floor contacts, and since the chassis stands 4 cm above
 the floor and only the chassis touches pedestrians, robot–pedestrian contact means the centre distance is below
 robot radius + human radius, which `build_scene` requires to equal d_c (``WorldConfig.collision_distance``).
 """
@@ -102,6 +106,7 @@ def build_scene(
     world: WorldConfig = DEFAULT.world,
     physics_dt: float = C.PHYSICS_DT,
     top_view_size: float = 20.0,
+    obstacles=(),
 ) -> "mujoco.MjModel":  # noqa: F821
     """Compile the scene for a crowd of `num_humans` pedestrians.
 
@@ -115,6 +120,9 @@ def build_scene(
         physics_dt: physics time step (s), > 0 and at most world.dt.
         top_view_size: height (m) of the floor area the orthographic top-down camera sees (its width follows the
             image's aspect ratio), centred on the origin.
+        obstacles: the map (`Episode.obstacles`, RVO2's convention, `crowdzoo.core.geometry.as_polygons`): its
+            edges become static boxes with a robot contact sensor (module docstring). Empty: the scene without a
+            map, exactly as before.
 
     Returns:
         The compiled `mujoco.MjModel`.
@@ -175,9 +183,67 @@ def build_scene(
             intprm=[dataspec, maxforce, 1],
         )
 
+    _add_obstacles(spec, mujoco, obstacles, dataspec, maxforce)
     model = spec.compile()
     _check_documented(model, mujoco)
     return model
+
+
+OBSTACLE_RGBA = (0.55, 0.55, 0.6, 1.0)
+
+
+def obstacle_boxes(obstacles) -> list[tuple[int, int, np.ndarray, np.ndarray, float]]:
+    """The boxes of a map's edges: (obstacle k, edge e, centre (3,) m, half sizes (3,) m, yaw rad) each.
+
+    Edge e of a counterclockwise polygon runs v_e → v_(e+1); its box is the edge's length long,
+    `constants.OBSTACLE_THICKNESS` thick and lies on the edge's left (inside the polygon), so its outer face is
+    the edge; a wall segment's box is centred on it. Heights span the floor to `constants.OBSTACLE_HEIGHT`.
+    """
+    from crowdzoo.core.geometry import as_polygons
+
+    out = []
+    t = C.OBSTACLE_THICKNESS
+    hz = 0.5 * C.OBSTACLE_HEIGHT
+    for k, v in enumerate(as_polygons(obstacles)):
+        wall = v.shape[0] == 2
+        for e in range(1 if wall else v.shape[0]):
+            a, b = v[e], v[(e + 1) % v.shape[0]]
+            d = b - a
+            length = float(np.hypot(d[0], d[1]))
+            left = np.array([-d[1], d[0]]) / length
+            mid = 0.5 * (a + b) + (0.0 if wall else 0.5 * t) * left
+            out.append((k, e, np.array([mid[0], mid[1], hz]), np.array([0.5 * length, 0.5 * t, hz]),
+                        math.atan2(d[1], d[0])))
+    return out
+
+
+def _add_obstacles(spec, mujoco, obstacles, dataspec, maxforce) -> None:
+    boxes = obstacle_boxes(obstacles)
+    if not boxes:
+        return
+    body = spec.worldbody.add_body(name=C.OBSTACLE_BODY)
+    for k, e, centre, half, yaw in boxes:
+        body.add_geom(
+            name=C.obstacle_geom(k, e),
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=half.tolist(),
+            pos=centre.tolist(),
+            quat=[math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)],
+            contype=C.OBSTACLE_CONTYPE,
+            conaffinity=C.OBSTACLE_CONAFFINITY,
+            condim=3,
+            group=1,
+            rgba=OBSTACLE_RGBA,
+        )
+    spec.add_sensor(
+        name=C.OBSTACLE_CONTACT_SENSOR,
+        type=mujoco.mjtSensor.mjSENS_CONTACT,
+        objtype=mujoco.mjtObj.mjOBJ_GEOM,
+        objname=C.CHASSIS_GEOM,
+        reftype=mujoco.mjtObj.mjOBJ_BODY,
+        refname=C.OBSTACLE_BODY,
+        intprm=[dataspec, maxforce, 1],
+    )
 
 
 def _check_documented(model, mujoco) -> None:

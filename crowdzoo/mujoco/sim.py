@@ -29,7 +29,10 @@ Collision. Any robot–pedestrian contact in any sub-step of the step: one conta
 (`scene.build_scene`) reports it, so the collision test is the physics contact test of MuJoCo — the chassis
 cylinder (radius ``RobotConfig.radius``) against a pedestrian cylinder (``WorldConfig.human_radius``), which
 with the radii summing to d_c is the kinematic world's centre distance < d_c, tested every sub-step. Robot and
-pedestrians touching at reset show up in the first step.
+pedestrians touching at reset show up in the first step. On a map (``obstacles``) the chassis against the map's
+static boxes (`crowdzoo.mujoco.scene.build_scene`) is read the same way, by one more contact sensor, and reported
+as `StepResult.collision_obstacle`: the boxes' faces lie on the polygons' edges, so this is the kinematic world's
+robot disc against an edge (a 2-vertex wall's box is 1 cm thick, touched 5 mm early).
 
 Speed. Each sub-step is one ``mj_step`` call from Python (the pedestrians' interpolated positions are written
 as one (N, 3) block, the contact sensors copied into a preallocated (n, nsensordata) buffer and analysed once
@@ -64,6 +67,11 @@ class StepResult(NamedTuple):
     """Largest robot–pedestrian contact normal force (N) over the step's sub-steps; 0.0 without contact."""
     contact_humans: list[int]
     """Indices (ascending) of the pedestrians the robot touched during the step."""
+    collision_obstacle: bool = False
+    """True when the robot's chassis touched the map (a geom of `constants.OBSTACLE_BODY`) in any physics
+    sub-step of the step: the world's `StepEvents.collision_obstacle`. Always False in a scene without a map."""
+    obstacle_force: float = 0.0
+    """Largest robot–obstacle contact normal force (N) over the step's sub-steps; 0.0 without contact."""
 
 
 class MujocoCrowdSim:
@@ -79,6 +87,8 @@ class MujocoCrowdSim:
         model: optional `mujoco.MjModel` compiled by `scene.build_scene` with the same arguments, to share one
             compiled model between several sims (each keeps its own `mujoco.MjData`; a model is read-only while
             stepping). Built here when None.
+        obstacles: the episode's map (`Episode.obstacles`) for the scene built here; a given `model` carries its
+            own map (`has_obstacles` tells).
 
     Example::
 
@@ -96,12 +106,14 @@ class MujocoCrowdSim:
         physics_dt: float = C.PHYSICS_DT,
         top_view_size: float = 20.0,
         model=None,
+        obstacles=(),
     ) -> None:
         mujoco = import_mujoco()
         self._mj = mujoco
         if model is None:
             model = build_scene(
-                num_humans, robot=robot, world=world, physics_dt=physics_dt, top_view_size=top_view_size
+                num_humans, robot=robot, world=world, physics_dt=physics_dt, top_view_size=top_view_size,
+                obstacles=obstacles,
             )
         elif not isinstance(model, mujoco.MjModel):
             raise TypeError(f"model must be a mujoco.MjModel from build_scene, got {type(model).__name__}")
@@ -144,6 +156,10 @@ class MujocoCrowdSim:
         )
         self._found_idx = sadr  # number of contacts found
         self._normal_idx = sadr + 1  # normal force of the strongest contact (contact frame, N)
+        osid = mujoco.mj_name2id(m, obj.mjOBJ_SENSOR, C.OBSTACLE_CONTACT_SENSOR)
+        self.has_obstacles = osid >= 0
+        """Whether the scene holds a map (static boxes with a robot contact sensor)."""
+        self._obstacle_idx = int(m.sensor_adr[osid]) if osid >= 0 else -1
         assert CONTACT_SENSOR_DIM == 4
 
         self._half_track = 0.5 * C.TRACK_WIDTH
@@ -272,8 +288,15 @@ class MujocoCrowdSim:
         touched = found.any(axis=0)
         humans = np.flatnonzero(touched).tolist()
         force = float(np.abs(sens[:, self._normal_idx][found]).max()) if humans else 0.0
+        hit_obstacle, obstacle_force = False, 0.0
+        if self._obstacle_idx >= 0:
+            o_found = sens[:, self._obstacle_idx] > 0.0
+            if o_found.any():
+                hit_obstacle = True
+                obstacle_force = float(np.abs(sens[o_found, self._obstacle_idx + 1]).max())
         pose, vel = self._measure()
-        return StepResult(pose=pose, velocity=vel, collided=bool(humans), contact_force=force, contact_humans=humans)
+        return StepResult(pose=pose, velocity=vel, collided=bool(humans), contact_force=force, contact_humans=humans,
+                          collision_obstacle=hit_obstacle, obstacle_force=obstacle_force)
 
     def _measure(self) -> tuple[np.ndarray, np.ndarray]:
         """Pose and (v, ω) from qpos/qvel (after mj_step, xpos/xmat still describe the sub-step's start)."""

@@ -10,7 +10,10 @@ with two things replaced, through the world's physics hook `World._move_robot`:
   command is first limited exactly as in the kinematic world (`crowdzoo.core.robot.limit_acceleration`).
 * **Collision test.** A robot–pedestrian contact in any physics sub-step of the step is the collision event
   (the chassis cylinder against a pedestrian cylinder; their radii sum to d_c, so this is the kinematic
-  world's ``centre distance < d_c`` tested at every sub-step, without tunnelling).
+  world's ``centre distance < d_c`` tested at every sub-step, without tunnelling). On a map, the episode's
+  obstacles are static boxes of the env's scene (`crowdzoo.mujoco.scene.build_scene`) and a chassis–obstacle
+  contact in any sub-step is the obstacle collision (`StepEvents.collision_obstacle`, through the world's
+  `_obstacle_contact` hook; `last_obstacle_contact` keeps it), in place of the kinematic disc–edge test.
 
 Pedestrians are computed exactly as in the kinematic world, by the same human behaviour (ORCA in the online
 setting, replay in the offline one), and placed kinematically in the simulation (mocap bodies, linearly
@@ -20,8 +23,8 @@ the kinematic world (the observation's v, ω too). The velocity measured in the 
 `measured_control`.
 
 Crowd sizes. On reset each env gets a sim with room for the episode's pedestrians, rounded up to a multiple of
-`capacity_step`; sims and compiled models are cached and reused when an episode of the same size class comes
-back. Spare slots stay parked below the floor, which changes no result bit (MuJoCo's result for the robot does
+`capacity_step` (and with the episode's map); sims and compiled models are cached and reused when an episode of
+the same size class and map comes back (the most recent `MODEL_CACHE` models and `SIM_CACHE` sims per env). Spare slots stay parked below the floor, which changes no result bit (MuJoCo's result for the robot does
 not depend on parked bodies), so a run is a function of its episodes and actions only: the same seed gives the
 same rollout, and a batch gives the answers of single envs, bit for bit.
 
@@ -50,6 +53,22 @@ __all__ = ["MujocoWorld", "CONTACT_INFO_KEYS"]
 CONTACT_INFO_KEYS = ("contact_force", "contact_humans")
 """Info keys `MujocoWorld.contact_info` / `contact_infos` fill."""
 
+MODEL_CACHE = 32
+"""Compiled models kept (by pedestrian capacity and map), oldest dropped: a map dataset's episodes may each have
+their own map."""
+SIM_CACHE = 8
+"""Sims kept per env (by pedestrian capacity and map), oldest dropped."""
+
+
+def _map_key(obstacles) -> tuple:
+    return tuple((np.asarray(v).shape, np.asarray(v, np.float64).tobytes()) for v in obstacles)
+
+
+def _put(cache: dict, key, value, limit: int) -> None:
+    if len(cache) >= limit:
+        cache.pop(next(iter(cache)))
+    cache[key] = value
+
 
 class MujocoWorld(World):
     """B envs of the crowd world with MuJoCo robot physics and contact collisions.
@@ -70,6 +89,7 @@ class MujocoWorld(World):
         last_contact_force: (B,) largest robot–pedestrian contact normal force (N) in the last step, 0 without
             contact (or when the env was not stepped).
         last_contact_humans: B lists of the pedestrian indices the robot touched in the last step (ascending).
+        last_obstacle_contact: (B,) bool, whether the robot touched the env's map in the last step.
     """
 
     def __init__(
@@ -96,8 +116,9 @@ class MujocoWorld(World):
         self.capacity_step = int(capacity_step)
         B = self.num_envs
         self.sims: list = [None] * B
-        self._models: dict[int, object] = {}
-        self._sim_cache: list[dict[int, object]] = [{} for _ in range(B)]
+        self._models: dict[tuple, object] = {}
+        self._sim_cache: list[dict[tuple, object]] = [{} for _ in range(B)]
+        self.last_obstacle_contact = np.zeros(B, bool)
         self.measured_control = np.zeros((B, 2))
         self.last_contact_force = np.zeros(B)
         self.last_contact_humans: list[list[int]] = [[] for _ in range(B)]
@@ -108,20 +129,27 @@ class MujocoWorld(World):
         step = self.capacity_step
         return -(-int(num_humans) // step) * step
 
-    def _sim(self, b: int, num_humans: int):
+    def _sim(self, b: int, num_humans: int, obstacles=()):
         from crowdzoo.mujoco.scene import build_scene
         from crowdzoo.mujoco.sim import MujocoCrowdSim
 
         cap = self.capacity_for(num_humans)
-        sim = self._sim_cache[b].get(cap)
+        key = (cap, _map_key(obstacles)) if len(obstacles) else cap
+        sim = self._sim_cache[b].get(key)
         if sim is None:
             cfg = self.config
-            model = self._models.get(cap)
+            model = self._models.get(key)
             if model is None:
-                model = build_scene(cap, robot=cfg.robot, world=cfg.world, physics_dt=self.physics_dt)
-                self._models[cap] = model
+                model = build_scene(cap, robot=cfg.robot, world=cfg.world, physics_dt=self.physics_dt,
+                                    obstacles=obstacles)
+                _put(self._models, key, model, MODEL_CACHE)
             sim = MujocoCrowdSim(cap, robot=cfg.robot, world=cfg.world, physics_dt=self.physics_dt, model=model)
-            self._sim_cache[b][cap] = sim
+            cache = self._sim_cache[b]
+            if len(cache) >= SIM_CACHE:
+                old = cache.pop(next(iter(cache)))
+                if old is not self.sims[b]:
+                    old.close()
+            cache[key] = sim
         return sim
 
     def _humans_of(self, b: int, sim, pos: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -145,13 +173,14 @@ class MujocoWorld(World):
         super().reset(episodes, env_ids)
         ids = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids, dtype=np.int64).reshape(-1)
         for b in ids.tolist():
-            sim = self._sim(b, int(self.num_humans[b]))
+            sim = self._sim(b, int(self.num_humans[b]), self.episodes[b].obstacles)
             self.sims[b] = sim
             pos, act = self._humans_of(b, sim, self.human_pos, self.human_active)
             sim.reset(self.robot_pose[b], pos, act)
             self.measured_control[b] = 0.0
             self.last_contact_force[b] = 0.0
             self.last_contact_humans[b] = []
+            self.last_obstacle_contact[b] = False
 
     def _move_robot(self, control: np.ndarray, new_human_pos: np.ndarray, new_human_active: np.ndarray):
         """Step every live env's sim one control step.
@@ -169,6 +198,7 @@ class MujocoWorld(World):
         new_pose = self.robot_pose.copy()
         contact = np.zeros(B, bool)
         self.last_contact_force[:] = 0.0
+        self.last_obstacle_contact[:] = False
         for b in range(B):
             self.last_contact_humans[b] = []
             if self.done[b]:
@@ -181,7 +211,13 @@ class MujocoWorld(World):
             contact[b] = r.collided
             self.last_contact_force[b] = r.contact_force
             self.last_contact_humans[b] = r.contact_humans
+            self.last_obstacle_contact[b] = r.collision_obstacle
         return new_pose, contact
+
+    def _obstacle_contact(self, new_pose: np.ndarray) -> np.ndarray:
+        """The obstacle collisions of the last step (B,) bool: the sims' chassis–map contacts (`_move_robot`
+        just read them), instead of the kinematic world's disc–edge test."""
+        return self.last_obstacle_contact.copy()
 
     # ------------------------------------------------------------------ reporting
     def contact_info(self, b: int = 0) -> dict:
