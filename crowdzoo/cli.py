@@ -10,6 +10,7 @@ from pathlib import Path
 
 from crowdzoo.config import FOLLOW_POINTS
 from crowdzoo.humans import SETTINGS  # --setting -> the pedestrians' human_policy (re-exported)
+from crowdzoo.scenarios import DATASETS, MAP_DATASETS
 
 
 def _episodes(args):
@@ -19,7 +20,7 @@ def _episodes(args):
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--dataset", default="synthetic", choices=["synthetic", "eth_ucy"])
+    p.add_argument("--dataset", default="synthetic", choices=DATASETS)
     p.add_argument("--setting", default="online", choices=sorted(SETTINGS),
                    help="online: ORCA pedestrians that react; offline: replayed tracks")
     p.add_argument("--data-dir", default=None, help="ETH-UCY folder (else $CROWDZOO_DATA, else ~/.crowdzoo/data/eth_ucy)")
@@ -290,6 +291,10 @@ def cmd_data_stats(args) -> int:
         from crowdzoo.scenarios import eth_ucy
 
         print(eth_ucy.format_stats(eth_ucy.stats(args.split, data_dir=args.data_dir), args.split))
+    elif args.dataset in MAP_DATASETS:
+        from crowdzoo.scenarios import maps
+
+        print(maps.format_stats(maps.stats(args.dataset, args.split)))
     else:
         from crowdzoo.scenarios.synthetic import format_stats, stats
 
@@ -652,12 +657,12 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("data", help="dataset tools")
     dsub = d.add_subparsers(dest="data_command", required=True)
     ds = dsub.add_parser("stats", help="pedestrians per episode, episode length and speeds, beside the paper's")
-    ds.add_argument("--dataset", default="synthetic", choices=["synthetic", "eth_ucy"])
+    ds.add_argument("--dataset", default="synthetic", choices=DATASETS)
     ds.add_argument("--split", default="test", choices=["train", "val", "test"])
     ds.add_argument("--data-dir", default=None)
     ds.set_defaults(func=cmd_data_stats)
     dr = dsub.add_parser("reachability", help="offline episodes any robot with v <= v_max could solve: the SR ceiling")
-    dr.add_argument("--dataset", default="synthetic", choices=["synthetic", "eth_ucy"])
+    dr.add_argument("--dataset", default="synthetic", choices=DATASETS)
     dr.add_argument("--split", default="test", choices=["train", "val", "test"])
     dr.add_argument("--data-dir", default=None)
     dr.add_argument("--episodes", type=int, default=None, help="only the first N episodes of the split")

@@ -35,6 +35,14 @@ def navigation_reward(events, reward_cfg) -> np.ndarray:
     )
 
 
+def collision_with(events, b: int) -> str | None:
+    """What env b's robot collided with at this step: "human", "obstacle" (the robot's disc on an edge) or None;
+    "human" when both happened."""
+    if not events.collision[b]:
+        return None
+    return "human" if events.collision_human[b] else "obstacle"
+
+
 def check_action(agent: str, action: Any, shape: tuple[int, ...]) -> np.ndarray:
     """The action as a float64 array, or a ValueError naming the agent (wrong shape, NaN, inf)."""
     try:
@@ -54,8 +62,20 @@ def _speed_bounds(robot) -> tuple[float, float]:
     return min(robot.v_min, 0.0), max(robot.v_max, 0.0)
 
 
-def robot_observation_space(config) -> spaces.Box:
-    """The robot's observation Box (layout of `crowdzoo.core.observation`), float32, length 6 + 5K.
+def uses_scan(options) -> bool:
+    """Whether an env with these `EnvOptions` observes the range scan: its dataset has maps
+    (`crowdzoo.scenarios.MAP_DATASETS`), or with explicit `episodes`, the first of them has a map."""
+    from crowdzoo.scenarios import has_map
+
+    if options.episodes is not None:
+        eps = options.episodes
+        return bool(len(eps)) and bool(len(getattr(eps[0], "obstacles", ())))
+    return has_map(options.dataset)
+
+
+def robot_observation_space(config, scan: bool = False) -> spaces.Box:
+    """The robot's observation Box (layout of `crowdzoo.core.observation`), float32, length 6 + 5K, and with
+    `scan` (map datasets) 6 + 5K + S, the S = `WorldConfig.scan_beams` ranges in [0, r_obs] m.
 
     Finite where the quantity is bounded: v in [v_min, v_max] m/s (and 0), ω in [−ω_max, ω_max] rad/s, cos θ and
     sin θ in [−1, 1], each pedestrian slot's robot-frame position in [−r_obs, r_obs] m (only pedestrians within
@@ -64,7 +84,8 @@ def robot_observation_space(config) -> spaces.Box:
     """
     K = config.world.max_humans_observed
     r, ro = config.robot, config.world.observation_radius
-    D = observation_dim(K)
+    S = config.world.scan_beams if scan else 0
+    D = observation_dim(K, S)
     low = np.full(D, -np.inf, np.float32)
     high = np.full(D, np.inf, np.float32)
     v_lo, v_hi = _speed_bounds(r)
@@ -72,7 +93,9 @@ def robot_observation_space(config) -> spaces.Box:
     high[:4] = (v_hi, r.omega_max, 1.0, 1.0)
     pos = (ROBOT_DIM + HUMAN_DIM * np.arange(K)[:, None] + np.arange(2)).ravel()  # p_x, p_y of every slot
     low[pos], high[pos] = -ro, ro
-    low[ROBOT_DIM + HUMAN_DIM * K :], high[ROBOT_DIM + HUMAN_DIM * K :] = 0.0, 1.0
+    end = ROBOT_DIM + (HUMAN_DIM + 1) * K
+    low[ROBOT_DIM + HUMAN_DIM * K : end], high[ROBOT_DIM + HUMAN_DIM * K : end] = 0.0, 1.0
+    low[end:], high[end:] = 0.0, ro
     return spaces.Box(low, high, dtype=np.float32)
 
 
@@ -117,7 +140,8 @@ class CrowdParallelEnv(ParallelEnv):
 
     ## Description
     The robot (`robot_0`, a unicycle) must reach its goal through a crowd of pedestrians (`human_<k>`, pedestrian
-    k of the episode). Episodes come from the synthetic two-flow dataset or from ETH-UCY. Pedestrians follow ORCA
+    k of the episode). Episodes come from the synthetic two-flow dataset, from ETH-UCY, or from a map scenario
+    (`corridor`, `doorway`, `junction`, `room`: static obstacles, `crowdzoo.scenarios.maps`). Pedestrians follow ORCA
     (`human_policy="orca"`, HiCrowd's online setting: they react to each other and to the robot) or replay their
     tracks (`"replay"`, the offline setting). A pedestrian that is given no action follows that built-in
     behaviour, so `env.step({"robot_0": a})` is a valid step.
@@ -146,7 +170,10 @@ class CrowdParallelEnv(ParallelEnv):
       frame, then the K nearest pedestrians within r_obs as (p, v) in the robot frame and a mask
       (`crowdzoo.core.observation` documents the layout; padding is zero with mask 0). Bounds
       (`robot_observation_space`): v in [v_min, v_max], ω in [−ω_max, ω_max], cos/sin in [−1, 1], pedestrian
-      positions in [−r_obs, r_obs], mask in [0, 1]; goal and pedestrian velocities unbounded.
+      positions in [−r_obs, r_obs], mask in [0, 1]; goal and pedestrian velocities unbounded. On the map
+      datasets (corridor, doorway, junction, room) the range scan follows: length 6 + 5K + S, S =
+      `WorldConfig.scan_beams` (72) ranges in [0, r_obs] m, beam k at 2πk/S from the heading; the obstacle-free
+      datasets have none, so their observation is unchanged.
     - `human_<k>`: Box of length 11, float32, world frame: own position (2), velocity (2), destination (2), robot
       position relative to it (2), robot velocity (2, within ±v_max), and 1.0 when in the scene, else 0.0
       (the observation of its exit step has 0.0; an absent pedestrian observes zeros).
@@ -167,12 +194,14 @@ class CrowdParallelEnv(ParallelEnv):
     ## Episode End
     The robot *terminates* on reaching the goal or on a collision (centre distance < d_c = 0.5 m; with
     `backend="mujoco"`, a robot–pedestrian contact, reported in `info` as `contact_force` (N) and
-    `contact_humans`); a collision ends the episode, unlike the public HiCrowd code. It is *truncated* at the
+    `contact_humans`) or, on a map, the robot's disc touching an obstacle edge; a collision ends the episode,
+    unlike the public HiCrowd code. It is *truncated* at the
     time limit (3× the straight-line time). When the robot is done, every pedestrian in the scene ends with the
     robot's flags (terminated with it on goal or collision, truncated with it at the time limit), so all agents
     of the last step agree, and `agents` empties. A pedestrian that leaves the scene earlier (end of its track,
     or arrival at its destination under ORCA) terminates.
-    `infos["robot_0"]` carries what the metrics need: `collision`, `goal`, `timeout`, `speed` (m/s), `time` (s),
+    `infos["robot_0"]` carries what the metrics need: `collision`, `collision_with` ("human", "obstacle" or None;
+    "human" when both at one step), `goal`, `timeout`, `speed` (m/s), `time` (s),
     `episode_id` (the episode's name, a str) and `episode_index` (its index in the set); per step,
     `path_length` (m travelled in the step) and `min_distance` (m, robot–pedestrian centre distance after the
     step, inf with nobody in the scene); over the episode so far, `episode_path_length` (m, the sum of the
@@ -193,7 +222,9 @@ class CrowdParallelEnv(ParallelEnv):
       `observation_space` of a name that is not a possible agent raises KeyError; the robot's info key
       `episode` is now `episode_id` (`episode` is reserved by Gymnasium's and SB3's episode statistics), with
       `episode_index`, `episode_path_length` and `episode_min_distance` added; the env pickles (MuJoCo too) and
-      no cache keeps it alive. Rewards, the robot's observations and the dynamics are unchanged.
+      no cache keeps it alive. Rewards, the robot's observations and the dynamics are unchanged. Later, without
+      a version change for the existing datasets: the map datasets (range scan appended to the robot's
+      observation, obstacle collisions) and the robot info's `collision_with`.
     - v0: initial release.
     """
 
@@ -206,10 +237,13 @@ class CrowdParallelEnv(ParallelEnv):
         self.config = self.options.resolved_config
         self._episodes = self.options.episode_set()
         self.world = self.options.make_world(1)
+        self.scan = uses_scan(self.options)
+        """Whether the robot observes the range scan (the map datasets; `uses_scan`)."""
+        self.world.scan = self.scan
         self._rng = np.random.default_rng()
         self.possible_agents = [ROBOT] + [human_agent(k) for k in range(self.options.max_humans)]
         self._slot = {a: i - 1 for i, a in enumerate(self.possible_agents)}  # robot_0: -1, human_k: k
-        robot_obs, robot_act = robot_observation_space(self.config), robot_action_space(self.config)
+        robot_obs, robot_act = robot_observation_space(self.config, self.scan), robot_action_space(self.config)
         human_obs, human_act = human_observation_space(self.config), human_action_space(self.config)
         self.observation_spaces = {a: human_obs for a in self.possible_agents[1:]}
         self.observation_spaces[ROBOT] = robot_obs
@@ -431,6 +465,7 @@ class CrowdParallelEnv(ParallelEnv):
             # right after a step, the events' min_distance is the world's min_human_distance()
             "min_distance": float((w.min_human_distance() if events is None else events.min_distance)[0]),
             "collision": False,
+            "collision_with": None,
             "goal": False,
             "timeout": False,
             "path_length": 0.0,
@@ -442,6 +477,7 @@ class CrowdParallelEnv(ParallelEnv):
         if events is not None:
             info.update(
                 collision=bool(events.collision[0]),
+                collision_with=collision_with(events, 0),
                 goal=bool(events.goal[0]),
                 timeout=bool(events.timeout[0]),
                 path_length=float(events.path_length[0]),

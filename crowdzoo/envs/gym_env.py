@@ -33,7 +33,8 @@ class CrowdGymEnv(gym.Env):
     ## Description
     The robot (a unicycle) must reach its goal through a crowd of pedestrians, who follow HiCrowd's `setting`:
     "online" (ORCA: they react to each other and to the robot) or "offline" (they replay their recorded tracks).
-    Episodes come from the synthetic two-flow dataset or from ETH-UCY. This is the robot agent of
+    Episodes come from the synthetic two-flow dataset, from ETH-UCY or from a map scenario (corridor, doorway,
+    junction, room; `crowdzoo.scenarios.maps`). This is the robot agent of
     `crowdzoo.parallel_env` (`CrowdParallelEnv`, which `parallel_env` exposes) with the pedestrians left to their
     behaviour; with the same seed it meets the same episodes and sees the same observations.
 
@@ -47,7 +48,8 @@ class CrowdGymEnv(gym.Env):
     (`crowdzoo.core.observation`). Finite bounds where the quantity is bounded
     (`crowdzoo.envs.crowd_env.robot_observation_space`): v in [v_min, v_max], ω in [−ω_max, ω_max], cos/sin in
     [−1, 1], pedestrian positions in [−r_obs, r_obs], mask in [0, 1]; the goal and the pedestrians' velocities
-    are unbounded (Gymnasium's `check_env` warns about those entries).
+    are unbounded (Gymnasium's `check_env` warns about those entries). On the map datasets the range scan
+    follows: Box(6 + 5K + S), S = `WorldConfig.scan_beams` (72) ranges in [0, r_obs] m.
 
     ## Rewards
     λ_d · goal progress (m) per step, plus `RewardConfig.goal_reward` on reaching the goal and
@@ -62,7 +64,9 @@ class CrowdGymEnv(gym.Env):
     *Terminated* on reaching the goal or on a collision (centre distance < d_c = 0.5 m; with
     `backend="mujoco"`, a robot–pedestrian contact, with `contact_force` (N) and `contact_humans` in `info`).
     *Truncated* at the episode's time limit (3× the straight-line time), so the env needs no TimeLimit wrapper.
-    `info` is the robot's info of `crowdzoo.parallel_env`: `collision`, `goal`, `timeout`, `speed`, `time`,
+    On a map, the robot's disc touching an obstacle edge is a collision too.
+    `info` is the robot's info of `crowdzoo.parallel_env`: `collision`, `collision_with`, `goal`, `timeout`,
+    `speed`, `time`,
     `episode_id`, `episode_index`, per step `path_length` and `min_distance`, over the episode so far
     `episode_path_length` and `episode_min_distance` (no `episode` key: Gymnasium's `RecordEpisodeStatistics` and
     SB3's `Monitor` write theirs there).

@@ -8,7 +8,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from crowdzoo.envs.crowd_env import navigation_reward, robot_action_space, robot_observation_space
+from crowdzoo.envs.crowd_env import navigation_reward, robot_action_space, robot_observation_space, uses_scan
 from crowdzoo.envs.options import EnvOptions
 
 AUTORESET_MODES = (AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP)
@@ -44,7 +44,8 @@ class CrowdVectorEnv(VectorEnv):
     ## Observation Space
     Box(6 + 5K) float32 per env, the robot observation of `crowdzoo.core.observation`, with the finite bounds of
     `crowdzoo.envs.crowd_env.robot_observation_space` (speed, turn rate, heading, pedestrian positions within
-    r_obs, mask). Batched: (B, 6 + 5K).
+    r_obs, mask); on the map datasets followed by the range scan, Box(6 + 5K + S) (S = `WorldConfig.scan_beams`,
+    ranges in [0, r_obs] m). Batched: (B, 6 + 5K) or (B, 6 + 5K + S).
 
     ## Rewards
     As `crowdzoo.parallel_env`'s robot: λ_d · progress + goal reward / collision penalty.
@@ -66,7 +67,8 @@ class CrowdVectorEnv(VectorEnv):
       terminated, not truncated, with that episode's first info. Each env draws the same episodes as under
       SAME_STEP.
 
-    `infos` hold per-env arrays: `collision`, `goal`, `timeout` (bool); `speed` (m/s); `episode_index`;
+    `infos` hold per-env arrays: `collision`, `collision_human`, `collision_obstacle` (the robot's disc on an
+    obstacle edge), `goal`, `timeout` (bool); `speed` (m/s); `episode_index`;
     per step, `path_length` (m travelled in the step) and `min_distance` (m, robot–pedestrian centre distance
     after it, inf with nobody in the scene); over the episode so far, `episode_path_length` (m) and
     `episode_min_distance` (m, the reset state included), which at an episode's end are `crowdzoo eval`'s PL
@@ -107,8 +109,11 @@ class CrowdVectorEnv(VectorEnv):
         self.config = self.options.resolved_config
         self.num_envs = int(num_envs)
         self.world = self.options.make_world(self.num_envs)
+        self.scan = uses_scan(self.options)
+        """Whether the robot observes the range scan (the map datasets)."""
+        self.world.scan = self.scan
         self._episodes = self.options.episode_set()
-        self.single_observation_space = robot_observation_space(self.config)
+        self.single_observation_space = robot_observation_space(self.config, self.scan)
         self.single_action_space = robot_action_space(self.config)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -216,14 +221,16 @@ class CrowdVectorEnv(VectorEnv):
         if hasattr(w, "contact_infos"):  # physics backend: contact force (N) and the pedestrians touched
             info.update(w.contact_infos())
         if events is None:
-            info.update(collision=np.zeros(B, bool), goal=np.zeros(B, bool), timeout=np.zeros(B, bool),
+            info.update(collision=np.zeros(B, bool), collision_human=np.zeros(B, bool),
+                        collision_obstacle=np.zeros(B, bool), goal=np.zeros(B, bool), timeout=np.zeros(B, bool),
                         path_length=np.zeros(B))
         else:
             # The events' arrays are this step's own (nothing else holds them): no copies needed. Right after a
             # step, events.min_distance is the world's min_human_distance() for every env.
             min_d = events.min_distance if fresh is None else np.where(fresh, w.min_human_distance(),
                                                                        events.min_distance)
-            info.update(collision=events.collision, goal=events.goal, timeout=events.timeout,
+            info.update(collision=events.collision, collision_human=events.collision_human,
+                        collision_obstacle=events.collision_obstacle, goal=events.goal, timeout=events.timeout,
                         path_length=events.path_length, min_distance=min_d)
         info.update(episode_path_length=self._path_total.copy(), episode_min_distance=self._min_total.copy())
         return info

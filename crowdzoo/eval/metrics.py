@@ -6,7 +6,12 @@ robot–pedestrian distance and the robot's speed at every control step. The agg
 - **SR** success rate: fraction of episodes that reach the goal, i.e. whose robot centre comes within
   `WorldConfig.goal_radius` (0.3 m; the public HiCrowd code uses 0.5 m, which shortens every run by 0.2 m and
   lets a robot hovering near the goal count as arrived) before a collision or the time limit.
-- **CR** collision rate: fraction of episodes that end in a collision (centre distance < d_c = 0.5 m).
+- **CR** collision rate: fraction of episodes that end in a collision (centre distance < d_c = 0.5 m, or on a
+  map the robot's disc touching an obstacle edge). **CR_human** and **CR_obstacle** split it by what the robot
+  hit (`EpisodeRecord.collision_with`; a step with both counts as "human"), CR = CR_human + CR_obstacle. They
+  are there when the records include a map episode (`EpisodeRecord.on_map`) and every record says what it
+  collided with; on the obstacle-free datasets every collision is with a pedestrian (CR_human = CR) and the
+  metrics stay the seven.
 - **TR** timeout rate: fraction of episodes truncated at the time limit (3× the straight-line time).
   SR + CR + TR = 1.
 - **NT** navigation time (s): mean time to the goal, over successful episodes only (NaN if none): a failed
@@ -36,7 +41,12 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 METRICS = ("SR", "CR", "TR", "NT", "PL", "MP", "FF")
+COLLISION_METRICS = ("CR_human", "CR_obstacle")
+"""The collision rate by cause, beside CR (module docstring)."""
 OUTCOMES = ("success", "collision", "timeout")
+COLLISION_WITH = ("human", "obstacle")
+UNRECORDED = "unrecorded"
+"""`EpisodeRecord.collision_with` of a record read from a file that predates it."""
 
 
 @dataclass
@@ -54,6 +64,11 @@ class EpisodeRecord:
     steps: int
     stopped_steps: int
     """Control steps with speed < stop_speed."""
+    collision_with: str | None = UNRECORDED
+    """What the robot collided with: "human", "obstacle" (an edge of the map) or None (no collision); `UNRECORDED`
+    for a record read from a file without it (obstacle-free records leave it out of `to_json`)."""
+    on_map: bool = False
+    """The episode had a map (static obstacles)."""
     social: dict | None = None
     """The episode's social-navigation metrics (`crowdzoo.eval.social`: {"SPL": ..., "min_ttc": ...,
     "ped_impact": {...} or None, ...}), None where they were not computed (then absent from `to_json`)."""
@@ -64,6 +79,9 @@ class EpisodeRecord:
             d["min_distance"] = None
         if d["social"] is None:
             del d["social"]
+        if not d["on_map"]:  # obstacle-free records keep the fields they had before maps
+            del d["on_map"]
+            del d["collision_with"]
         return d
 
 
@@ -80,9 +98,15 @@ def aggregate(records: list[EpisodeRecord]) -> dict[str, float]:
         raise ValueError("no episodes to aggregate")
     outcome = [r.outcome for r in records]
     steps = sum(r.steps for r in records)
+    causes = [getattr(r, "collision_with", UNRECORDED) for r in records]
+    by_cause = {}
+    if UNRECORDED not in causes and any(getattr(r, "on_map", False) for r in records):
+        by_cause = {"CR_human": sum(o == "collision" and c == "human" for o, c in zip(outcome, causes)) / n,
+                    "CR_obstacle": sum(o == "collision" and c == "obstacle" for o, c in zip(outcome, causes)) / n}
     return {
         "SR": outcome.count("success") / n,
         "CR": outcome.count("collision") / n,
+        **by_cause,
         "TR": outcome.count("timeout") / n,
         "NT": _mean(r.time for r in records if r.outcome == "success"),
         "PL": _mean(r.path_length for r in records if r.outcome == "success"),
@@ -108,18 +132,21 @@ def format_value(key: str, v) -> str:
 
 def format_table(rows: dict[str, dict[str, float]], title: str | None = None,
                  intervals: dict[str, dict] | None = None) -> str:
-    """A paper-format markdown table: one row per method, columns SR CR TR NT PL MP FF; with `intervals`
-    ({method: {metric: [lo, hi]}}, `crowdzoo.eval.stats.confidence_intervals`) each cell also shows its 95 %
-    interval."""
+    """A paper-format markdown table: one row per method, columns SR CR TR NT PL MP FF, and CR_human CR_obstacle
+    after CR when a row has them; with `intervals` ({method: {metric: [lo, hi]}},
+    `crowdzoo.eval.stats.confidence_intervals`) each cell also shows its 95 % interval."""
+    columns = METRICS
+    if any(k in m for m in rows.values() for k in COLLISION_METRICS):
+        columns = METRICS[:2] + COLLISION_METRICS + METRICS[2:]
     lines = []
     if title:
         lines.append(f"**{title}**\n")
-    lines.append("| Method | " + " | ".join(METRICS) + " |")
-    lines.append("|---|" + "---:|" * len(METRICS))
+    lines.append("| Method | " + " | ".join(columns) + " |")
+    lines.append("|---|" + "---:|" * len(columns))
     for name, m in rows.items():
         ci = (intervals or {}).get(name) or {}
         cells = []
-        for k in METRICS:
+        for k in columns:
             cell = format_value(k, m.get(k, float("nan")))
             if ci.get(k) is not None:
                 cell += f" [{format_value(k, ci[k][0])}, {format_value(k, ci[k][1])}]"

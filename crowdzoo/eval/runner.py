@@ -119,6 +119,17 @@ def _progress_bar(progress: bool, desc: str, episodes: Sequence[Episode]):
     return tqdm(total=len(episodes), desc=desc, unit="ep")
 
 
+def _takes_waypoint(policy) -> bool:
+    """Whether ``policy.act`` takes ``waypoint=`` (B, 2) robot-frame points (m): on maps the loop passes the
+    robot's roadmap route there (`crowdzoo.core.world.World.robot_waypoints`), as the ORCA baseline reads it."""
+    import inspect
+
+    try:
+        return "waypoint" in inspect.signature(policy.act).parameters
+    except (TypeError, ValueError, AttributeError):
+        return False
+
+
 def _run(world, policy, episodes: Sequence[Episode], B: int, config: Config, recorders: list,
          bar) -> list[EpisodeRecord]:
     """The loop itself: every episode of `episodes` in the B envs of `world`, records in episode order."""
@@ -152,12 +163,19 @@ def _run(world, policy, episodes: Sequence[Episode], B: int, config: Config, rec
                 rec.begin(world, b, int(slot_ep[b]), ep)
         return ids
 
+    takes_waypoint = _takes_waypoint(policy)
     try:
         start(np.arange(B))
         running = slot_ep >= 0
         while running.any():
             obs, _ = world.observe()
-            action = np.asarray(policy.act(obs), dtype=np.float64)
+            if takes_waypoint and getattr(world, "obstacles", None) is not None:
+                # the robot's roadmap route on a map (`World.robot_waypoints`); elsewhere the observed goal
+                waypoint = np.where(world.has_map[:, None], world.robot_waypoints("robot"),
+                                    obs[:, 4:6].astype(np.float64))
+                action = np.asarray(policy.act(obs, waypoint=waypoint), dtype=np.float64)
+            else:
+                action = np.asarray(policy.act(obs), dtype=np.float64)
             if action.shape != (B, 2) or not np.all(np.isfinite(action[running])):
                 raise ValueError(f"policy {getattr(policy, 'name', policy)!r} returned an invalid action batch "
                                  f"{action.shape}")
@@ -184,6 +202,9 @@ def _run(world, policy, episodes: Sequence[Episode], B: int, config: Config, rec
                 records[k] = EpisodeRecord(
                     episode=episodes[k].name if hasattr(episodes[k], "name") else str(k),
                     outcome=outcome,
+                    collision_with=(("human" if ev.collision_human[b] else "obstacle") if ev.collision[b]
+                                    else None),
+                    on_map=bool(len(getattr(episodes[k], "obstacles", ()))),
                     time=float(world.t[b] * config.world.dt),
                     path_length=float(acc_len[b]),
                     min_distance=float(acc_min[b]),

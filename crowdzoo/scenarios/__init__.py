@@ -1,18 +1,33 @@
-"""Datasets of navigation episodes: the synthetic two-flow dataset and ETH-UCY."""
+"""Datasets of navigation episodes: the synthetic two-flow dataset, ETH-UCY and the four map scenarios."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
-from crowdzoo.core.episode import Episode
+if TYPE_CHECKING:  # the CLI imports this module for DATASETS: no numba at import
+    from crowdzoo.core.episode import Episode
 
-DATASETS = ("synthetic", "eth_ucy")
+MAP_DATASETS = ("corridor", "doorway", "junction", "room")
+"""The map scenarios (`crowdzoo.scenarios.maps`): episodes with static obstacles, where the robot observes a
+range scan after its usual observation (`crowdzoo.core.observation`)."""
+DATASETS = ("synthetic", "eth_ucy") + MAP_DATASETS
 """Valid values of the option `dataset`."""
 SPLITS = ("train", "val", "test")
 
 
+def has_map(dataset: str) -> bool:
+    """Whether `dataset`'s episodes carry a map (and its robot observation a range scan)."""
+    return dataset in MAP_DATASETS
+
+
 def get_episodes(dataset: str, split: str = "test", *, data_dir=None, config=None) -> Sequence[Episode]:
-    """The episode set of `dataset` and `split` (a lazy sequence of `Episode`)."""
+    """The episode set of `dataset` and `split` (a lazy sequence of `Episode`).
+
+    For the map scenarios the pedestrian tracks are those recorded from the robot-free ORCA-with-obstacles crowd
+    (`crowdzoo.scenarios.maps.RecordedMapEpisodes`): the offline setting replays them; the online setting reads
+    only where and when each starts.
+    """
     from crowdzoo.config import DEFAULT
 
     config = config or DEFAULT
@@ -26,4 +41,8 @@ def get_episodes(dataset: str, split: str = "test", *, data_dir=None, config=Non
         from crowdzoo.scenarios import eth_ucy
 
         return eth_ucy.episodes(split, data_dir=data_dir)
+    if dataset in MAP_DATASETS:
+        from crowdzoo.scenarios.maps import RecordedMapEpisodes
+
+        return RecordedMapEpisodes(dataset, split, config=config)
     raise ValueError(f"unknown dataset {dataset!r}; valid datasets are {list(DATASETS)}")

@@ -26,8 +26,9 @@ before t = 0, so the map is already populated when the robot starts; each draws 
 the synthetic dataset's. Its track in the episode is its *nominal route*: the shortest roadmap path
 (`crowdzoo.core.roadmap`, inflation human radius + `margin`) from its start to its goal, walked at its preferred
 speed from its entry time, ignoring everyone else. The online (ORCA) setting reads only where and when a track
-starts, the goal and the speed; the nominal route is no recorded behaviour, so there is no offline (replay)
-setting for maps yet: that needs tracks recorded from the ORCA-with-obstacles crowd without the robot.
+starts, the goal and the speed; the nominal route is no recorded behaviour. The offline (replay) setting plays
+tracks recorded from the ORCA-with-obstacles crowd without the robot instead (`record_tracks`,
+`RecordedMapEpisodes`, the set ``crowdzoo.scenarios.get_episodes(name, split)`` returns for both settings).
 
 Checks (a failed draw is redrawn, as in the synthetic dataset): every start and goal lies outside the obstacles
 by its agent's inflation (`check_clear`), every goal is reachable on its agent's roadmap, and the robot does not
@@ -533,3 +534,114 @@ class MapEpisodes(Sequence):
 def episodes(name: str, split: str = "test", *, config: Config = DEFAULT) -> MapEpisodes:
     """The ``"train"``, ``"val"`` or ``"test"`` episodes of map scenario `name` (a key of `MAP_SCENARIOS`)."""
     return MapEpisodes(name, split, config=config)
+
+
+# ----------------------------------------------------------------------------------------------- recorded crowds
+
+
+def record_tracks(episode: Episode, config: Config = DEFAULT) -> Episode:
+    """`episode` with its pedestrian tracks replaced by those of its ORCA-with-obstacles crowd *without the robot*.
+
+    The crowd runs in a `crowdzoo.core.world.World` made with ``robot_present=False`` (`crowdzoo.humans.reactive`:
+    ORCA with the map's obstacles, each pedestrian on its roadmap route) from the episode's own entries, goals and
+    speeds, for the episode's time limit; positions, ORCA velocities and presence are stored at every step. These
+    are the tracks the offline (replay) setting plays back. Deterministic: the same episode gives the same tracks.
+    The online setting reads only where and when a track starts (the same in both) and the goals, so it runs the
+    same either way.
+    """
+    from crowdzoo.core.world import World
+    from crowdzoo.humans.reactive import OrcaHumans
+
+    world = World(1, OrcaHumans(config.orca), config, robot_present=False, scan=bool(len(episode.obstacles)))
+    world.reset([episode])
+    n, T = episode.num_humans, episode.num_steps
+    pos = np.zeros((T, n, 2))
+    vel = np.zeros((T, n, 2))
+    act = np.zeros((T, n), bool)
+    still = np.zeros((1, 2))
+    for t in range(episode.max_steps + 1):
+        a = world.human_active[0, :n]
+        pos[t] = np.where(a[:, None], world.human_pos[0, :n], 0.0)
+        vel[t] = np.where(a[:, None], world.human_vel[0, :n], 0.0)
+        act[t] = a
+        if t < episode.max_steps:
+            world.step(still)
+    return Episode(
+        name=episode.name, dataset=episode.dataset, scene=episode.scene, seed=episode.seed, dt=episode.dt,
+        robot_start=episode.robot_start, robot_goal=episode.robot_goal, robot_heading=episode.robot_heading,
+        time_limit=episode.time_limit, human_positions=pos, human_velocities=vel, human_active=act,
+        human_goals=episode.human_goals, human_pref_speed=episode.human_pref_speed, start_frame=episode.start_frame,
+        obstacles=episode.obstacles,
+    )
+
+
+_RECORDED: dict = {}
+_RECORDED_SIZE = 128
+"""Recorded episodes kept in memory (least recently used dropped): a few hundred kB each."""
+
+
+def recorded_episode(name: str, split: str, index: int, config: Config = DEFAULT) -> Episode:
+    """Episode `index` of map scenario `name` with recorded ORCA tracks (`record_tracks`), cached in memory."""
+    key = (name, split, int(index), config)
+    ep = _RECORDED.pop(key, None)
+    if ep is None:
+        ep = record_tracks(generate_episode(name, split, index, config=config), config)
+        if len(_RECORDED) >= _RECORDED_SIZE:
+            _RECORDED.pop(next(iter(_RECORDED)))
+    _RECORDED[key] = ep
+    return ep
+
+
+class RecordedMapEpisodes(MapEpisodes):
+    """`MapEpisodes` whose tracks are the robot-free ORCA crowd's (`record_tracks`): the episode set of
+    ``crowdzoo.scenarios.get_episodes(name, split)`` for both settings (offline replays these tracks; online
+    starts every pedestrian where and when its track starts, as with the nominal tracks)."""
+
+    def __init__(self, name: str, split: str = "test", config: Config = DEFAULT):
+        super().__init__(name, split, config=config)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(self._n))]
+        i = int(i)
+        if i < 0:
+            i += self._n
+        if not 0 <= i < self._n:
+            raise IndexError(f"{self.name} {self.split} has {self._n} episodes, index {i} is out of range")
+        return recorded_episode(self.name, self.split, i, self.config)
+
+
+def stats(name: str, split: str = "test", limit: int | None = None, config: Config = DEFAULT) -> dict:
+    """Pedestrians per episode (min / mean / max), time limit (s), median speed (m/s), obstacles and edges per map
+    over the first `limit` (all by default) nominal episodes of `split`."""
+    eps = MapEpisodes(name, split, config=config)
+    n = len(eps) if limit is None else min(int(limit), len(eps))
+    counts, limits, speeds, obst, edges = [], [], [], [], []
+    for i in range(n):
+        ep = eps[i]
+        counts.append(ep.humans_per_episode())
+        limits.append(ep.time_limit)
+        speeds.append(np.median(ep.human_pref_speed) if ep.num_humans else np.nan)
+        obst.append(len(ep.obstacles))
+        edges.append(sum(1 if v.shape[0] == 2 else v.shape[0] for v in ep.obstacles))
+    return {
+        "dataset": name, "split": split, "episodes": n,
+        "humans": (int(np.min(counts)), float(np.mean(counts)), int(np.max(counts))),
+        "time_limit": (float(np.min(limits)), float(np.mean(limits)), float(np.max(limits))),
+        "median_speed": float(np.nanmedian(speeds)),
+        "obstacles": (int(np.min(obst)), float(np.mean(obst)), int(np.max(obst))),
+        "edges": (int(np.min(edges)), float(np.mean(edges)), int(np.max(edges))),
+    }
+
+
+def format_stats(s: dict) -> str:
+    lo, mean, hi = s["humans"]
+    tl, ob, ed = s["time_limit"], s["obstacles"], s["edges"]
+    return "\n".join([
+        f"{s['dataset']} {s['split']}: {s['episodes']} episodes",
+        "| | pedestrians / episode (min / mean / max) | time limit s (min / mean / max) | median speed m/s "
+        "| obstacles / map | edges / map |",
+        "|---|---|---|---|---|---|",
+        f"| crowdzoo | {lo} / {mean:.1f} / {hi} | {tl[0]:.1f} / {tl[1]:.1f} / {tl[2]:.1f} | {s['median_speed']:.2f} "
+        f"| {ob[0]} / {ob[1]:.1f} / {ob[2]} | {ed[0]} / {ed[1]:.1f} / {ed[2]} |",
+    ])
