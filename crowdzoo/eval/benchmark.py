@@ -191,7 +191,9 @@ def is_done(path: Path, key: dict) -> bool:
 
 
 def run_one(run_cell: RunCell, argv: list[str]) -> tuple[dict, str, float]:
-    """(eval JSON, printed text, seconds) of one cell, in this process (one torch thread)."""
+    """(eval JSON, printed text, seconds) of one cell, in this process (one torch thread; MuJoCo cells render
+    nothing but need a GL back end: ``MUJOCO_GL=egl`` unless set, as `benchmarks/reproduce_results.py` does)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
     try:
         import torch
 
