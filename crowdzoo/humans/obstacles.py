@@ -17,7 +17,8 @@ and then read by the compiled ORCA kernels:
   the rest most evenly (the smallest larger side, then the smallest smaller side; ``RVO_EPSILON`` slack), and an
   edge that straddles the node's line is **split** in two at the crossing, which appends a vertex (convex, with
   the split edge's direction) to the list. Nodes are ``node_obst`` (T,), ``node_left`` and ``node_right`` (T,)
-  (-1 for none), root 0, numbered in RVO2's allocation order; T equals V after splitting.
+  (-1 for none), root 0, numbered in RVO2's allocation order; T equals V after splitting. ``node_edge`` (T, 9)
+  repeats each node's edge geometry in node order and bounds its subtree, for the query.
 
 The agent kernels query the tree per agent in RVO2's traversal order, which fixes the order of equally distant
 edges and with it the ORCA lines (`crowdzoo.humans.orca`).
@@ -66,6 +67,10 @@ class ObstacleArrays(NamedTuple):
     """Left child of each node (the side left of its edge), -1 for none. Shape: (B, V), int64."""
     node_right: np.ndarray
     """Right child of each node, -1 for none. Shape: (B, V), int64."""
+    node_edge: np.ndarray
+    """Each node's edge as (ax, ay, ex, ey, ex*ex + ey*ey): its first vertex, the vector to the next one and its
+    squared length, in RVO2's arithmetic, then its subtree's bounding box (x_min, y_min, x_max, y_max), widened by
+    1e-9 (1 + max |coordinate|); read per node by the tree query. Shape: (B, V, 9), m and m^2."""
     count: np.ndarray
     """Vertices (= edges = tree nodes) per environment, 0 for no obstacles. Shape: (B,), int64."""
 
@@ -207,6 +212,23 @@ def build_obstacles(obstacles) -> ObstacleArrays:
         stack.append((right_edges, node, False))
         stack.append((left_edges, node, True))
     v_count = len(px)
+    node_edge = np.zeros((v_count, 9))
+    for t_, o in enumerate(node_obst):
+        ex, ey = px[nxt[o]] - px[o], py[nxt[o]] - py[o]
+        node_edge[t_, :5] = (px[o], py[o], ex, ey, ex * ex + ey * ey)
+        node_edge[t_, 5:] = (min(px[o], px[nxt[o]]), min(py[o], py[nxt[o]]), max(px[o], px[nxt[o]]),
+                             max(py[o], py[nxt[o]]))
+    # Subtree bounding boxes (children have larger ids than their parent), widened far beyond rounding: the query
+    # skips a subtree whose box is out of range, where RVO2 would visit it and insert nothing.
+    for t_ in range(v_count - 1, -1, -1):
+        for c in (node_left[t_], node_right[t_]):
+            if c >= 0:
+                node_edge[t_, 5:7] = np.minimum(node_edge[t_, 5:7], node_edge[c, 5:7])
+                node_edge[t_, 7:9] = np.maximum(node_edge[t_, 7:9], node_edge[c, 7:9])
+    if v_count:
+        slack = 1e-9 * (1.0 + float(np.abs(node_edge[:, 5:9]).max()))
+        node_edge[:, 5:7] -= slack
+        node_edge[:, 7:9] += slack
     return ObstacleArrays(
         point=np.stack([np.array(px, np.float64), np.array(py, np.float64)], axis=1).reshape(1, v_count, 2),
         direction=np.stack([np.array(dx, np.float64), np.array(dy, np.float64)], axis=1).reshape(1, v_count, 2),
@@ -216,6 +238,7 @@ def build_obstacles(obstacles) -> ObstacleArrays:
         node_obst=np.array(node_obst, np.int64).reshape(1, v_count),
         node_left=np.array(node_left, np.int64).reshape(1, v_count),
         node_right=np.array(node_right, np.int64).reshape(1, v_count),
+        node_edge=node_edge.reshape(1, v_count, 9),
         count=np.array([v_count], np.int64),
     )
 
@@ -254,6 +277,7 @@ def pack_obstacles(maps) -> ObstacleArrays:
     node_obst = np.zeros((n_env, v), np.int64)
     node_left = np.full((n_env, v), -1, np.int64)
     node_right = np.full((n_env, v), -1, np.int64)
+    node_edge = np.ones((n_env, v, 9))
     count = np.zeros(n_env, np.int64)
     for b, m in enumerate(built):
         c = int(m.count[0])
@@ -266,4 +290,5 @@ def pack_obstacles(maps) -> ObstacleArrays:
         node_obst[b, :c] = m.node_obst[0, :c]
         node_left[b, :c] = m.node_left[0, :c]
         node_right[b, :c] = m.node_right[0, :c]
-    return ObstacleArrays(point, direction, nxt, prv, convex, node_obst, node_left, node_right, count)
+        node_edge[b, :c] = m.node_edge[0, :c]
+    return ObstacleArrays(point, direction, nxt, prv, convex, node_obst, node_left, node_right, node_edge, count)

@@ -452,19 +452,16 @@ def _unit(x, y, length_sq):
 
 
 @njit(cache=True, fastmath=False, inline="always")
-def _insert_obstacle(o_point, o_next, o1, px, py, range_sq, nb_idx, nb_dsq, n_found):
-    """Offers edge ``o1`` to the agent at (px, py): kept, in ascending squared distance to the edge (stable),
-    when that distance is below ``range_sq``. Returns the new count."""
-    o2 = o_next[o1]
-    ax = o_point[o1, 0]
-    ay = o_point[o1, 1]
-    ex = o_point[o2, 0] - ax
-    ey = o_point[o2, 1] - ay
-    r = ((px - ax) * ex + (py - ay) * ey) / (ex * ex + ey * ey)
+def _insert_obstacle(o_point, o_next, o1, ax, ay, ex, ey, edge_sq, px, py, range_sq, nb_idx, nb_dsq, n_found):
+    """Offers edge ``o1`` (from (ax, ay) along (ex, ey), ``edge_sq = ex*ex + ey*ey``) to the agent at (px, py):
+    kept, in ascending squared distance to the edge (stable), when that distance is below ``range_sq``.
+    Returns the new count."""
+    r = ((px - ax) * ex + (py - ay) * ey) / edge_sq
     if r < 0.0:
         qx = px - ax
         qy = py - ay
     elif r > 1.0:
+        o2 = o_next[o1]
         qx = px - o_point[o2, 0]
         qy = py - o_point[o2, 1]
     else:
@@ -484,27 +481,48 @@ def _insert_obstacle(o_point, o_next, o1, px, py, range_sq, nb_idx, nb_dsq, n_fo
 
 
 @njit(cache=True, fastmath=False)
-def _obstacle_neighbors(o_point, o_next, node_obst, node_left, node_right, px, py, range_sq, nb_idx, nb_dsq,
-                        stack_node, stack_val, stack_seen):
+def _obstacle_neighbors(o_point, o_next, node_obst, node_left, node_right, node_edge, px, py, range_sq, nb_idx,
+                        nb_dsq, stack_node, stack_val, stack_seen):
     """The edges within ``range_sq`` of the agent at (px, py) whose outer (right-hand) side it is on, sorted by
     squared distance, in RVO2's k-d tree traversal order among equal distances. Fills nb_idx/nb_dsq (>= V) and
-    returns the count. stack_node/stack_val/stack_seen: scratch, >= V + 1 entries (the recursion as an explicit
-    stack; a node's second child replaces its frame)."""
+    returns the count. node_edge (T, 9): each node's edge (ax, ay, ex, ey, ex*ex + ey*ey) and its subtree's
+    widened bounding box.
+    stack_node/stack_val/stack_seen: scratch, >= V + 1 entries (the recursion as an explicit stack; a node's
+    second child replaces its frame)."""
     n_found = 0
     sp = 0
     stack_node[0] = 0
     stack_seen[0] = False  # False: the node's first visit; True: its agentLeftOfLine is in stack_val
+    # RVO2 tests agentLeftOfLine**2 / |edge|**2 < rangeSq; the division is done only where the product form is
+    # within 1e-9 (relative) of the threshold, far beyond any rounding, so the outcome is the same.
+    lo_factor = 1.0 - 1e-9
+    hi_factor = 1.0 + 1e-9
     while sp >= 0:
         node = stack_node[sp]
         if node < 0:
             sp -= 1
             continue
-        o1 = node_obst[node]
-        o2 = o_next[o1]
+        ax = node_edge[node, 0]
+        ay = node_edge[node, 1]
+        ex = node_edge[node, 2]
+        ey = node_edge[node, 3]
         if not stack_seen[sp]:
-            ax = o_point[o1, 0]
-            ay = o_point[o1, 1]
-            left_of = (ax - px) * (o_point[o2, 1] - ay) - (ay - py) * (o_point[o2, 0] - ax)
+            # A subtree whose (widened) bounding box is out of range holds no neighbour: skip it, which changes
+            # neither the neighbours nor their order.
+            bx = node_edge[node, 5] - px
+            if bx < 0.0:
+                bx = px - node_edge[node, 7]
+                if bx < 0.0:
+                    bx = 0.0
+            by = node_edge[node, 6] - py
+            if by < 0.0:
+                by = py - node_edge[node, 8]
+                if by < 0.0:
+                    by = 0.0
+            if bx * bx + by * by > range_sq * hi_factor:
+                sp -= 1
+                continue
+            left_of = (ax - px) * ey - (ay - py) * ex
             stack_val[sp] = left_of
             stack_seen[sp] = True
             sp += 1
@@ -512,12 +530,20 @@ def _obstacle_neighbors(o_point, o_next, node_obst, node_left, node_right, px, p
             stack_seen[sp] = False
             continue
         left_of = stack_val[sp]
-        ex = o_point[o2, 0] - o_point[o1, 0]
-        ey = o_point[o2, 1] - o_point[o1, 1]
-        if left_of * left_of / (ex * ex + ey * ey) < range_sq:
+        edge_sq = node_edge[node, 4]
+        q = left_of * left_of
+        thr = range_sq * edge_sq
+        if q < thr * lo_factor:
+            near = True
+        elif q > thr * hi_factor:
+            near = False
+        else:
+            near = q / edge_sq < range_sq
+        if near:
             if left_of < 0.0:
                 # The agent is on the right (outer) side of this edge.
-                n_found = _insert_obstacle(o_point, o_next, o1, px, py, range_sq, nb_idx, nb_dsq, n_found)
+                n_found = _insert_obstacle(o_point, o_next, node_obst[node], ax, ay, ex, ey, edge_sq, px, py,
+                                           range_sq, nb_idx, nb_dsq, n_found)
             # The other side of the line.
             stack_node[sp] = node_right[node] if left_of >= 0.0 else node_left[node]
             stack_seen[sp] = False
@@ -714,7 +740,8 @@ def _obstacle_lines(o_point, o_dir, o_next, o_prev, o_convex, nb_idx, n_nb, px, 
 @njit(cache=True, fastmath=False)
 def _orca_env(pos, vel, pref, radius, radius_val, max_speed, speed_val, present, has_mask, dt, range_sq, k_max,
               time_horizon, out, cell_of, cell_start, cell_agents, cell_xy, nb_idx, nb_dsq, nb_count, lines, proj,
-              o_point, o_dir, o_next, o_prev, o_convex, node_obst, node_left, node_right, n_vert, time_horizon_obst,
+              o_point, o_dir, o_next, o_prev, o_convex, node_obst, node_left, node_right, node_edge, n_vert,
+              time_horizon_obst,
               ob_idx, ob_dsq, stack_node, stack_val, stack_seen):
     """One environment: pos/vel/pref/out (N, 2); radius and max_speed (N,), or empty to use the scalars
     radius_val and speed_val; present (N,) (read only if has_mask). The map: one environment's rows of an
@@ -742,8 +769,9 @@ def _orca_env(pos, vel, pref, radius, radius_val, max_speed, speed_val, present,
         if n_vert > 0:
             # Obstacle lines first: edges within the distance the agent can cover in time_horizon_obst.
             obst_range = time_horizon_obst * speed + r_i
-            n_ob = _obstacle_neighbors(o_point, o_next, node_obst, node_left, node_right, pos[i, 0], pos[i, 1],
-                                       obst_range * obst_range, ob_idx, ob_dsq, stack_node, stack_val, stack_seen)
+            n_ob = _obstacle_neighbors(o_point, o_next, node_obst, node_left, node_right, node_edge, pos[i, 0],
+                                       pos[i, 1], obst_range * obst_range, ob_idx, ob_dsq, stack_node, stack_val,
+                                       stack_seen)
             n_ol = _obstacle_lines(o_point, o_dir, o_next, o_prev, o_convex, ob_idx, n_ob, pos[i, 0], pos[i, 1], vx,
                                    vy, r_i, inv_time_horizon_obst, lines)
         for k in range(n_nb):
@@ -871,13 +899,14 @@ def _orca_batch_unchecked(pos, vel, pref, radius, radius_val, max_speed, speed_v
     (the world's fused step: its state is checked at reset, the actions at the public step). No obstacles."""
     _orca_batch_obst_unchecked(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask, has_mask, dt,
                                neighbor_dist, max_neighbors, time_horizon, _NO_OBST_XY, _NO_OBST_XY, _NO_OBST_I,
-                               _NO_OBST_I, _NO_OBST_B, _NO_OBST_I, _NO_OBST_I, _NO_OBST_I, _NO_OBST_COUNT, 1.0, out)
+                               _NO_OBST_I, _NO_OBST_B, _NO_OBST_I, _NO_OBST_I, _NO_OBST_I, _NO_OBST_EDGE,
+                               _NO_OBST_COUNT, 1.0, out)
 
 
 @njit(cache=True, fastmath=False)
 def _orca_batch_obst_unchecked(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask, has_mask, dt,
                                neighbor_dist, max_neighbors, time_horizon, o_point, o_dir, o_next, o_prev, o_convex,
-                               node_obst, node_left, node_right, o_count, time_horizon_obst, out):
+                               node_obst, node_left, node_right, node_edge, o_count, time_horizon_obst, out):
     """The batched kernel entry with static obstacles, one map per environment or one shared map: the fields of
     an ObstacleArrays (crowdzoo.humans.obstacles) with leading dimension B or 1, padded to V vertices, and
     o_count (B or 1,) vertices per env (0: none there). time_horizon_obst (s) > 0 is read only where o_count > 0.
@@ -912,13 +941,15 @@ def _orca_batch_obst_unchecked(pos, vel, pref, radius, radius_val, max_speed, sp
         _orca_env(pos[b], vel[b], pref[b], radius[rb], radius_val, max_speed[sb], speed_val, mask[mb], has_mask,
                   dt, range_sq, k_max, time_horizon, out[b], cell_of, cell_start, cell_agents, cell_xy, nb_idx,
                   nb_dsq, nb_count, lines, proj, o_point[ob], o_dir[ob], o_next[ob], o_prev[ob], o_convex[ob],
-                  node_obst[ob], node_left[ob], node_right[ob], o_count[ob], time_horizon_obst, ob_idx, ob_dsq,
+                  node_obst[ob], node_left[ob], node_right[ob], node_edge[ob], o_count[ob], time_horizon_obst, ob_idx,
+                  ob_dsq,
                   stack_node, stack_val, stack_seen)
 
 
 _NO_OBST_XY = np.zeros((1, 1, 2))  # the map arrays of "no obstacles" (count 0: never read)
 _NO_OBST_I = np.zeros((1, 1), np.int64)
 _NO_OBST_B = np.zeros((1, 1), np.bool_)
+_NO_OBST_EDGE = np.ones((1, 1, 9))
 _NO_OBST_COUNT = np.zeros(1, np.int64)
 
 
@@ -936,7 +967,7 @@ def _orca_kernel(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask,
 @njit(cache=True, fastmath=False)
 def _orca_kernel_obst(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask, has_mask, dt, neighbor_dist,
                       max_neighbors, time_horizon, o_point, o_dir, o_next, o_prev, o_convex, node_obst, node_left,
-                      node_right, o_count, time_horizon_obst, out):
+                      node_right, node_edge, o_count, time_horizon_obst, out):
     """`_orca_kernel` with static obstacles (see `_orca_batch_obst_unchecked`); validates the agents first."""
     n = pos.shape[pos.ndim - 2]
     s3 = (pos.shape[0] if pos.ndim == 3 else 1, n, 2)
@@ -948,7 +979,8 @@ def _orca_kernel_obst(pos, vel, pref, radius, radius_val, max_speed, speed_val, 
         return code
     _orca_batch_obst_unchecked(pos3, vel3, pref3, radius, radius_val, max_speed, speed_val, mask, has_mask, dt,
                                neighbor_dist, max_neighbors, time_horizon, o_point, o_dir, o_next, o_prev, o_convex,
-                               node_obst, node_left, node_right, o_count, time_horizon_obst, out.reshape(s3))
+                               node_obst, node_left, node_right, node_edge, o_count, time_horizon_obst,
+                               out.reshape(s3))
     return 0
 
 
@@ -1100,9 +1132,11 @@ def orca_step(positions, velocities, pref_velocities, radius, max_speed, *, dt, 
             inside; two vertices: a wall segment), or an ``ObstacleArrays`` from
             `crowdzoo.humans.obstacles.build_obstacles` (one map) or ``pack_obstacles`` (one map per
             environment: B = prod(leading shape) rows). ``None``: no obstacles. Polygons are validated and
-            built once (cached by their vertices); pass prebuilt arrays to skip even the cache lookup.
-        time_horizon_obst: ORCA time horizon for obstacles (s), > 0; required when there are obstacles. An agent
-            considers the edges within ``time_horizon_obst * max_speed + radius`` of it.
+            built once (cached by their vertices); pass prebuilt arrays to skip even the cache lookup. An empty
+            list or tuple is the same as ``None``.
+        time_horizon_obst: ORCA time horizon for obstacles (s), > 0; required with ``obstacles`` (even a packed
+            map whose envs are all empty). An agent considers the edges within
+            ``time_horizon_obst * max_speed + radius`` of it.
 
     Returns:
         New velocities. Shape: (..., N, 2), m/s, float64. Integrate with ``positions + v * dt``.
@@ -1147,7 +1181,7 @@ def orca_step(positions, velocities, pref_velocities, radius, max_speed, *, dt, 
     else:
         msk, has_mask = _mask_array(mask, shape)
     out = np.empty(shape)
-    if obstacles is not None:
+    if obstacles is not None and not (type(obstacles) in (list, tuple) and len(obstacles) == 0):
         return _orca_step_obst(pos, vel, pref, rad, rad_val, spd, spd_val, msk, has_mask, dt, neighbor_dist,
                                max_neighbors, time_horizon, obstacles, time_horizon_obst, out)
     if len(shape) <= 3 and pos.flags.c_contiguous and vel.flags.c_contiguous and pref.flags.c_contiguous:
@@ -1166,22 +1200,27 @@ def orca_step(positions, velocities, pref_velocities, radius, max_speed, *, dt, 
 def _orca_step_obst(pos, vel, pref, rad, rad_val, spd, spd_val, msk, has_mask, dt, neighbor_dist, max_neighbors,
                     time_horizon, obstacles, time_horizon_obst, out):
     """`orca_step` with obstacles, after the agent arguments were checked."""
-    shape = pos.shape
-    n_env = math.prod(shape[:-2])
-    m = _map_arrays(obstacles)
-    if m.num_envs not in (1, n_env):
-        raise ValueError(f"obstacles must hold one map or one per environment ({n_env}), got {m.num_envs}")
-    if int(m.count.max(initial=0)) > 0:
+    if not (type(time_horizon_obst) is float and 0.0 < time_horizon_obst < _INF):
         if time_horizon_obst is None:
             raise ValueError("time_horizon_obst is required with obstacles (s, > 0)")
-        tho = _nonneg_float(time_horizon_obst, "time_horizon_obst", True)
+        time_horizon_obst = _nonneg_float(time_horizon_obst, "time_horizon_obst", True)
+    m = obstacles if type(obstacles) is ObstacleArrays else _map_arrays(obstacles)
+    shape = pos.shape
+    n_env = shape[0] if len(shape) == 3 else math.prod(shape[:-2])
+    n_maps = m.count.shape[0]
+    if n_maps != 1 and n_maps != n_env:
+        raise ValueError(f"obstacles must hold one map or one per environment ({n_env}), got {n_maps}")
+    if len(shape) <= 3 and pos.flags.c_contiguous and vel.flags.c_contiguous and pref.flags.c_contiguous:
+        args = (pos, vel, pref)
+        out_k = out
     else:
-        tho = 1.0 if time_horizon_obst is None else _nonneg_float(time_horizon_obst, "time_horizon_obst", True)
-    kshape = (n_env, shape[-2], 2)
-    code = _orca_kernel_obst(np.ascontiguousarray(pos).reshape(kshape), np.ascontiguousarray(vel).reshape(kshape),
-                             np.ascontiguousarray(pref).reshape(kshape), rad, rad_val, spd, spd_val, msk, has_mask,
-                             dt, neighbor_dist, max_neighbors, time_horizon, m.point, m.direction, m.next, m.prev,
-                             m.convex, m.node_obst, m.node_left, m.node_right, m.count, tho, out.reshape(kshape))
+        kshape = (n_env, shape[-2], 2)
+        args = (np.ascontiguousarray(pos).reshape(kshape), np.ascontiguousarray(vel).reshape(kshape),
+                np.ascontiguousarray(pref).reshape(kshape))
+        out_k = out.reshape(kshape)
+    code = _orca_kernel_obst(*args, rad, rad_val, spd, spd_val, msk, has_mask, dt, neighbor_dist, max_neighbors,
+                             time_horizon, m.point, m.direction, m.next, m.prev, m.convex, m.node_obst, m.node_left,
+                             m.node_right, m.node_edge, m.count, time_horizon_obst, out_k)
     if code:
         raise ValueError(_BAD_ARRAY[code])
     return out
