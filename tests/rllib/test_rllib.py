@@ -143,3 +143,23 @@ def test_multi_agent_pedestrians_learn_one_shared_policy(snippet):
     assert r["env_runners"]["module_episode_returns_mean"]["pedestrian"] == 0.0
     assert r["learners"]["robot"]["num_module_steps_trained"] > 0
     assert r["learners"]["pedestrian"]["num_module_steps_trained"] > 0
+
+
+def test_registered_id_builds_on_a_remote_env_runner(ray_cluster):
+    """A Ray worker has not imported crowdzoo: the "crowdzoo:" prefix of the id imports it there (without it the
+    worker dies with an IndexError inside RLlib's env-runner validation)."""
+    from ray.rllib.algorithms.ppo import PPOConfig
+
+    config = (
+        PPOConfig()
+        .environment("crowdzoo:crowdzoo/Crowd-v0", env_config={"setting": "offline", "split": "train"})
+        .env_runners(num_env_runners=1, num_cpus_per_env_runner=1)
+        .training(train_batch_size_per_learner=100, minibatch_size=100, num_epochs=1)
+        .rl_module(model_config={"fcnet_hiddens": [16]})
+    )
+    algo = config.build_algo()
+    try:
+        result = algo.train()
+    finally:
+        algo.stop()
+    assert result["env_runners"]["num_env_steps_sampled_lifetime"] >= 100
