@@ -217,11 +217,31 @@ def obstacle_boxes(obstacles) -> list[tuple[int, int, np.ndarray, np.ndarray, fl
     return out
 
 
+def _is_convex(v: np.ndarray) -> bool:
+    """Whether the counterclockwise polygon v (M, 2) turns left (or goes straight) at every vertex."""
+    d = np.roll(v, -1, axis=0) - v
+    nxt = np.roll(d, -1, axis=0)
+    return bool(np.all(d[:, 0] * nxt[:, 1] - d[:, 1] * nxt[:, 0] >= -1e-12))
+
+
 def _add_obstacles(spec, mujoco, obstacles, dataspec, maxforce) -> None:
+    from crowdzoo.core.geometry import as_polygons
+
     boxes = obstacle_boxes(obstacles)
     if not boxes:
         return
     body = spec.worldbody.add_body(name=C.OBSTACLE_BODY)
+    # A convex polygon is drawn as its solid prism (a visual-only mesh: its convex hull), its collision boxes
+    # hidden (geom group 3); walls and non-convex polygons show their boxes.
+    solid = set()
+    for k, v in enumerate(as_polygons(obstacles)):
+        if v.shape[0] >= 3 and _is_convex(v):
+            solid.add(k)
+            verts = np.concatenate([np.c_[v, np.zeros(len(v))], np.c_[v, np.full(len(v), C.OBSTACLE_HEIGHT)]])
+            spec.add_mesh(name=f"{C.OBSTACLE_BODY}_{k}_prism", uservert=verts.ravel().tolist())
+            body.add_geom(name=f"{C.OBSTACLE_BODY}_{k}_solid", type=mujoco.mjtGeom.mjGEOM_MESH,
+                          meshname=f"{C.OBSTACLE_BODY}_{k}_prism", contype=0, conaffinity=0, group=1,
+                          rgba=OBSTACLE_RGBA)
     for k, e, centre, half, yaw in boxes:
         body.add_geom(
             name=C.obstacle_geom(k, e),
@@ -232,7 +252,7 @@ def _add_obstacles(spec, mujoco, obstacles, dataspec, maxforce) -> None:
             contype=C.OBSTACLE_CONTYPE,
             conaffinity=C.OBSTACLE_CONAFFINITY,
             condim=3,
-            group=1,
+            group=3 if k in solid else 1,
             rgba=OBSTACLE_RGBA,
         )
     spec.add_sensor(
