@@ -33,7 +33,8 @@ class StraightPolicy:
         return clip_control(control, self.config.robot)
 
 
-def scan_walls(ranges: np.ndarray, r_max: float, max_gap: float) -> list[list[np.ndarray]]:
+def scan_walls(ranges: np.ndarray, r_max: float, max_gap: float, reach: float = math.inf
+               ) -> list[list[np.ndarray]]:
     """Wall segments through the hits of range scans, as 2-vertex obstacles (RVO2's ``addObstacle`` walls).
 
     Neighbouring beams (k, k + 1 mod S) that both hit, less than `max_gap` (m) apart, are joined by a segment;
@@ -44,6 +45,8 @@ def scan_walls(ranges: np.ndarray, r_max: float, max_gap: float) -> list[list[np
         ranges: (B, S) m, beam k at angle 2πk / S counterclockwise from the heading; r_max means no hit.
         r_max: the scan's range (m).
         max_gap: the longest segment (m) drawn between neighbouring hits.
+        reach: hits farther than this (m) are left out (ORCA considers no edge beyond its obstacle range
+            time_horizon_obst · max_speed + radius; pass that plus `max_gap`, so no edge in range is lost).
 
     Returns:
         B lists of (2, 2) vertex arrays, robot frame (m).
@@ -53,7 +56,7 @@ def scan_walls(ranges: np.ndarray, r_max: float, max_gap: float) -> list[list[np
     step = 2.0 * math.pi / S
     ang = step * np.arange(S)
     pts = np.stack([r * np.cos(ang), r * np.sin(ang)], axis=-1)  # (B, S, 2)
-    hit = np.isfinite(r) & (r < float(r_max) * (1.0 - 1e-6))
+    hit = np.isfinite(r) & (r < float(r_max) * (1.0 - 1e-6)) & (r <= reach)
     out = []
     for b in range(r.shape[0]):
         walls = []
@@ -75,6 +78,13 @@ def scan_walls(ranges: np.ndarray, r_max: float, max_gap: float) -> list[list[np
     return out
 
 
+WALL_MARGIN = 0.1
+"""(m) The ORCA robot sees each scan hit this much nearer than measured, so it keeps robot radius + 0.1 m from
+walls (crowdzoo's choice): ORCA lets a holonomic agent slide along a wall at exactly its radius, and the unicycle,
+turning on an arc towards ORCA's velocity, drifts a few mm into it per step (the same 0.1 m as the MPC's wall
+hinge, `crowdzoo.control.mpc.WALL_MARGIN`)."""
+
+
 class OrcaRobotPolicy:
     """The robot as an ORCA agent towards its goal (van den Berg et al., 2011), as in HiCrowd's comparison.
 
@@ -85,7 +95,8 @@ class OrcaRobotPolicy:
 
     Maps. A policy sees only its observation, so on a map the robot knows the walls through its range scan
     alone (`crowdzoo.control.follow`, "Maps"): the scan's hits, joined into short wall segments (`scan_walls`,
-    neighbouring hits less than a robot diameter apart), are its ORCA step's static obstacles
+    neighbouring hits less than a robot diameter apart, each hit `WALL_MARGIN` nearer), are its ORCA step's static
+    obstacles
     (`crowdzoo.humans.orca.orca_step` with ``obstacles=``, RVO2's obstacle lines, ``time_horizon_obst`` of
     `OrcaConfig` as the pedestrians use). It still aims straight at the goal: it has no global route, so a
     wall between it and the goal (a doorway's, a dead end) can hold it until the time limit. The roadmap route
@@ -133,7 +144,12 @@ class OrcaRobotPolicy:
         mask = np.concatenate([np.ones((B, 1), bool), parts.mask > 0.5], axis=1)
         extra = {}
         if ranges is not None:
-            walls = scan_walls(ranges, cfg.world.observation_radius, 2.0 * cfg.robot.radius)
+            gap = 2.0 * cfg.robot.radius
+            reach = cfg.orca.time_horizon_obst * cfg.robot.v_max + cfg.robot.radius + gap
+            r_obs = cfg.world.observation_radius
+            hit = ranges < r_obs * (1.0 - 1e-6)
+            near = np.where(hit, np.maximum(ranges - WALL_MARGIN, 0.0), ranges)  # walls drawn WALL_MARGIN nearer
+            walls = scan_walls(near, r_obs, gap, reach)
             if any(walls):
                 from crowdzoo.humans.obstacles import pack_obstacles
 
