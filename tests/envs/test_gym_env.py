@@ -16,7 +16,8 @@ from gymnasium.utils.env_checker import check_env
 import crowdzoo
 from crowdzoo.envs.gym_env import ENV_ID, CrowdGymEnv
 
-HAVE_MUJOCO = importlib.util.find_spec("mujoco") is not None
+_MUJOCO_SPEC = importlib.util.find_spec("mujoco")
+HAVE_MUJOCO = _MUJOCO_SPEC is not None and _MUJOCO_SPEC.origin is not None  # not the tests/mujoco/ folder
 BACKENDS = ["kinematic", pytest.param("mujoco", marks=pytest.mark.skipif(not HAVE_MUJOCO, reason="no mujoco"))]
 
 
