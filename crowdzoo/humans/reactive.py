@@ -100,11 +100,24 @@ class OrcaHumans:
                     count[b] = rm.num_nodes
                     dist[b, : d.shape[0], : rm.num_nodes] = d
                     infl[b] = rm.inflation
-            self._packed_routes = (np.tile(np.arange(N, dtype=np.int64), (B, 1)), nodes, count, dist, infl)
+            self._packed_routes = (None, nodes, count, dist, infl)
             self._route_key = key
-        idx, nodes, count, dist, infl = self._packed_routes
-        return next_waypoints_batch(world.human_pos, idx, world.human_goal, nodes, count, dist, world.edges,
-                                    world.edge_mask, infl)
+        _, nodes, count, dist, infl = self._packed_routes
+        # only the pedestrians in the scene (each agent's waypoint depends on its own row alone): they are packed
+        # first, the absent ones keep their destination (ORCA leaves them out)
+        act = world.human_active
+        out = world.human_goal.copy()
+        M = int(act.sum(axis=1).max()) if N else 0
+        if M == 0:
+            return out
+        order = np.ascontiguousarray(np.argsort(~act, axis=1, kind="stable")[:, :M])
+        pos = np.ascontiguousarray(np.take_along_axis(world.human_pos, order[..., None], axis=1))
+        wp = next_waypoints_batch(pos, order, world.human_goal, nodes, count, dist, world.edges, world.edge_mask,
+                                  infl)
+        keep = np.take_along_axis(act, order, axis=1)
+        rows = np.broadcast_to(np.arange(B)[:, None], order.shape)
+        out[rows[keep], order[keep]] = wp[keep]
+        return out
 
     def reset(self, world, env_ids: np.ndarray) -> None:
         self._ensure(world)

@@ -5,6 +5,10 @@ generated constant-velocity track. A pedestrian is in the scene while its track 
 
 A preferred velocity given as an action overrides the replay for that step: the pedestrian moves by
 ``action · dt`` from where it is. At the next step without an action it is back on its recorded track.
+
+On the map scenarios the tracks are those of the robot-free ORCA-with-obstacles crowd
+(`crowdzoo.scenarios.maps.record_tracks`), so replayed pedestrians keep off the walls as that crowd did; an
+action moves a pedestrian without regard to the map (it is not ORCA), as it moves it without regard to others.
 """
 
 from __future__ import annotations
