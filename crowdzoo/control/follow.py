@@ -31,8 +31,9 @@ On a map the observation carries a range scan after its usual layout, ``obs[...,
 beam k at angle 2πk / beams counterclockwise from the heading (robot frame), its range in m, r_obs where nothing
 is hit. K is the world's (``WorldConfig.max_humans_observed``), so the length tells whether there is a scan
 (`split_scan`). `scan_points` turns the hits into robot-frame points, which the MPC (``obstacle_points`` of
-`SamplingMPC.plan`) and the space-time planner treat as static obstacles; `mpc_control` with ``world=`` and
-`plan_prior_point` (with its planner's world) do so. Observations without a scan take the same path as always,
+`SamplingMPC.plan`) and the space-time planner treat as static obstacles; `mpc_control` and `plan_prior_point`
+(with its planner's world) do so, so HiCrowd's MPC steps (`crowdzoo.policies.hicrowd`, the decision env) see
+the walls too. Pass ``world=`` to `mpc_control` where K or the beam count differ from the defaults. Observations without a scan take the same path as always,
 bit for bit.
 """
 
@@ -40,7 +41,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from crowdzoo.config import FOLLOW_POINTS
+from crowdzoo.config import DEFAULT, FOLLOW_POINTS
 from crowdzoo.control.grouping import follow_scores
 from crowdzoo.control.mpc import SamplingMPC
 from crowdzoo.control.planner import PLANNED
@@ -95,13 +96,18 @@ def scan_points(ranges: np.ndarray, r_max: float) -> tuple[np.ndarray, np.ndarra
 
 
 def _obstacles_of(obs: np.ndarray, world) -> tuple[np.ndarray, dict]:
-    """(base observation, keyword arguments obstacle_points / obstacle_mask, empty without a scan)."""
+    """(base observation, keyword arguments obstacle_points / obstacle_mask, empty without a scan). Without
+    `world`, K and the scan are read from the length (`split_observation`: a scan of the default
+    ``WorldConfig.scan_beams``) and r_max is the default r_obs."""
     if world is None:
-        return obs, {}
-    base, ranges = split_scan(obs, world.max_humans_observed)
+        K = split_observation(obs).mask.shape[-1]
+        r_max = DEFAULT.world.observation_radius
+    else:
+        K, r_max = world.max_humans_observed, world.observation_radius
+    base, ranges = split_scan(obs, K)
     if ranges is None:
         return base, {}
-    pts, mask = scan_points(ranges, world.observation_radius)
+    pts, mask = scan_points(ranges, r_max)
     return base, {"obstacle_points": pts, "obstacle_mask": mask}
 
 
@@ -175,7 +181,8 @@ def mpc_control(mpc: SamplingMPC, obs: np.ndarray, follow_point: np.ndarray, wor
     """One MPC control per row: track `follow_point` (B, 2, robot frame, m) among the observed pedestrians of
     `obs` (B, 6 + 5K), warm-started from the current control. With `world` (the `WorldConfig` of the
     observations) `obs` may carry a range scan (B, 6 + 5K + beams), whose hits are the MPC's static obstacles;
-    without it `obs` must be the plain layout. Returns (B, 2) (v m/s, ω rad/s)."""
+    without it K and a scan of the default beam count are read from the length (`split_observation`) and r_max
+    is the default r_obs. Returns (B, 2) (v m/s, ω rad/s)."""
     base, extra = _obstacles_of(np.asarray(obs, np.float64), world)
     parts = split_observation(base)
     return mpc.solve(follow_point, parts.humans[..., 0:2], parts.humans[..., 2:4], parts.mask > 0.5,

@@ -181,3 +181,16 @@ def test_orca_robot_keeps_off_a_wall_and_walls_from_the_scan():
     obs = observe((0.0, 0.0, 0.0), (0.5, 0.0), np.array([3.0, 1.0]), *pack_edges([[]]),
                   humans=[(1.5, 0.2, -0.5, 0.0)])
     np.testing.assert_array_equal(pol.act(obs), pol.act(obs[:, :observation_dim(K)]))
+
+
+def test_mpc_control_reads_the_scan_without_being_told_the_world():
+    from crowdzoo.control.follow import mpc_control
+
+    edges, mask = pack_edges([WALL_ACROSS])
+    obs = observe((0.3, 0.0, 0.0), (1.0, 0.0), np.array([4.0, 0.0]), edges, mask)
+    mpc = SamplingMPC()
+    f = obs[:, 4:6].astype(np.float64)
+    told = mpc_control(mpc, obs, f, world=DEFAULT.world)
+    np.testing.assert_array_equal(mpc_control(mpc, obs, f), told)
+    blind = mpc_control(mpc, obs[:, :observation_dim(K)], f)
+    assert not np.array_equal(told, blind)  # the wall changed the control
