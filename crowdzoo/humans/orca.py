@@ -745,7 +745,8 @@ def _orca_env(pos, vel, pref, radius, radius_val, max_speed, speed_val, present,
               ob_idx, ob_dsq, stack_node, stack_val, stack_seen):
     """One environment: pos/vel/pref/out (N, 2); radius and max_speed (N,), or empty to use the scalars
     radius_val and speed_val; present (N,) (read only if has_mask). The map: one environment's rows of an
-    ObstacleArrays (o_point (V, 2), ...) with ``n_vert`` vertices (0: no obstacles, the arrays are not read).
+    ObstacleArrays (o_point (V, 2), ...) with ``n_vert`` vertices (0: no obstacles, the arrays are not read), or
+    None for every map and obstacle-scratch argument (numba then compiles this function without obstacles).
     lines/proj: >= n_vert + k_max rows; ob_idx/ob_dsq/stack_*: >= n_vert + 1 entries."""
     n = pos.shape[0]
     _neighbor_lists(pos, present, has_mask, range_sq, k_max, cell_of, cell_start, cell_agents, cell_xy, nb_idx,
@@ -754,7 +755,7 @@ def _orca_env(pos, vel, pref, radius, radius_val, max_speed, speed_val, present,
     per_agent_speed = max_speed.shape[0] != 0
     inv_time_horizon = 1.0 / time_horizon
     inv_time_step = 1.0 / dt
-    inv_time_horizon_obst = 1.0 / time_horizon_obst if n_vert > 0 else 0.0
+    inv_time_horizon_obst = 1.0 / time_horizon_obst
     for i in range(n):
         if has_mask and not present[i]:
             out[i, 0] = 0.0
@@ -766,7 +767,7 @@ def _orca_env(pos, vel, pref, radius, radius_val, max_speed, speed_val, present,
         vy = vel[i, 1]
         speed = max_speed[i] if per_agent_speed else speed_val
         n_ol = 0
-        if n_vert > 0:
+        if o_point is not None and n_vert > 0:
             # Obstacle lines first: edges within the distance the agent can cover in time_horizon_obst.
             obst_range = time_horizon_obst * speed + r_i
             n_ob = _obstacle_neighbors(o_point, o_next, node_obst, node_left, node_right, node_edge, pos[i, 0],
@@ -896,11 +897,30 @@ def _orca_batch(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask, 
 def _orca_batch_unchecked(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask, has_mask, dt,
                           neighbor_dist, max_neighbors, time_horizon, out):
     """`_orca_batch` without the validation pass, for callers whose inputs were validated where they entered
-    (the world's fused step: its state is checked at reset, the actions at the public step). No obstacles."""
-    _orca_batch_obst_unchecked(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask, has_mask, dt,
-                               neighbor_dist, max_neighbors, time_horizon, _NO_OBST_XY, _NO_OBST_XY, _NO_OBST_I,
-                               _NO_OBST_I, _NO_OBST_B, _NO_OBST_I, _NO_OBST_I, _NO_OBST_I, _NO_OBST_EDGE,
-                               _NO_OBST_COUNT, 1.0, out)
+    (the world's fused step: its state is checked at reset, the actions at the public step). No obstacles: the
+    map arguments of `_orca_env` are None, so numba compiles a version without the obstacle branch and this
+    path costs what it did before obstacles existed."""
+    n_env = pos.shape[0]
+    n = pos.shape[1]
+    k_max = min(max_neighbors, max(n - 1, 0))
+    range_sq = neighbor_dist * neighbor_dist
+    cell_of = np.empty(n, np.int64)
+    cell_start = np.empty(_max_cells(n) + 1, np.int64)
+    cell_agents = np.empty(n, np.int64)
+    cell_xy = np.empty((n, 2), np.float64)
+    nb_idx = np.empty((n, max(k_max, 1)), np.int64)
+    nb_dsq = np.empty((n, max(k_max, 1)), np.float64)
+    nb_count = np.empty(n, np.int64)
+    lines = np.empty((max(k_max, 1), 4), np.float64)
+    proj = np.empty((max(k_max, 1), 4), np.float64)
+    for b in range(n_env):
+        rb = b if radius.shape[0] != 1 else 0
+        sb = b if max_speed.shape[0] != 1 else 0
+        mb = b if mask.shape[0] != 1 else 0
+        _orca_env(pos[b], vel[b], pref[b], radius[rb], radius_val, max_speed[sb], speed_val, mask[mb], has_mask,
+                  dt, range_sq, k_max, time_horizon, out[b], cell_of, cell_start, cell_agents, cell_xy, nb_idx,
+                  nb_dsq, nb_count, lines, proj, None, None, None, None, None, None, None, None, None, 0, 1.0, None,
+                  None, None, None, None)
 
 
 @njit(cache=True, fastmath=False)
@@ -946,11 +966,6 @@ def _orca_batch_obst_unchecked(pos, vel, pref, radius, radius_val, max_speed, sp
                   stack_node, stack_val, stack_seen)
 
 
-_NO_OBST_XY = np.zeros((1, 1, 2))  # the map arrays of "no obstacles" (count 0: never read)
-_NO_OBST_I = np.zeros((1, 1), np.int64)
-_NO_OBST_B = np.zeros((1, 1), np.bool_)
-_NO_OBST_EDGE = np.ones((1, 1, 9))
-_NO_OBST_COUNT = np.zeros(1, np.int64)
 
 
 @njit(cache=True, fastmath=False)
