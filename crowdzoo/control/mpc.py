@@ -343,11 +343,24 @@ def _pedestrian_term(dx, dy, d_c, margin, w_margin):
 
 
 @numba.njit(cache=True)
-def _compact_static(points, mask, sp):
-    """Copy the masked static points (S, 2) into sp (S, 2), first rows. Returns their count."""
-    n = 0
+def _compact_static(points, mask, sp, reach):
+    """Copy the masked static points (S, 2) that can be the nearest to a point within `reach` (m) of the origin
+    into sp (S, 2), first rows; returns their count. With r the nearest point's distance from the origin, a
+    point p with |p| ≤ reach has a point within reach + r, so only points with |s| ≤ 2 reach + r can be its
+    nearest: leaving the others out changes no minimum."""
+    r2 = math.inf
     for k in range(points.shape[0]):
         if mask[k]:
+            d2 = points[k, 0] * points[k, 0] + points[k, 1] * points[k, 1]
+            if d2 < r2:
+                r2 = d2
+    if r2 == math.inf:
+        return 0
+    lim = 2.0 * reach + math.sqrt(r2)
+    lim2 = lim * lim * (1.0 + 1e-9) + 1e-12
+    n = 0
+    for k in range(points.shape[0]):
+        if mask[k] and points[k, 0] * points[k, 0] + points[k, 1] * points[k, 1] <= lim2:
             sp[n, 0] = points[k, 0]
             sp[n, 1] = points[k, 1]
             n += 1
@@ -534,7 +547,7 @@ def _evaluate_kernel(
     sp = np.empty((spts.shape[1], 2))
     for b in range(B):
         n = _predict(hp[b], hv[b], mask[b], dt, H, qx, qy, vx, vy)
-        ns = _compact_static(spts[b], smask[b], sp)
+        ns = _compact_static(spts[b], smask[b], sp, math.inf)  # given sequences may leave the limits' reach
         for c in range(C):
             _rollout_one(controls[b, c], 0.0, 0.0, 0.0, dt, True, path)
             out[b, c] = _sequence_cost(
@@ -584,7 +597,7 @@ def _solve_one(
     vy = np.empty(K)
     n = _predict(hp, hv, mask, dt, H, qx, qy, vx, vy)
     sp = np.empty((spts.shape[0], 2))
-    ns = _compact_static(spts, smask, sp)
+    ns = _compact_static(spts, smask, sp, st[3])
     cand = np.empty((H, 2))
     cand_path = np.empty((H + 1, 3))
     center = np.empty((H, 2))
@@ -793,8 +806,11 @@ class SamplingMPC:
         self.wall_margin = float(wall_margin)
         self.wall_weight = float(wall_weight)
         # J_static's constants: the shift d_c − robot radius, the hinge's distance and its weight
+        # and how far from the origin a plan (or its lookahead's straight continuation) can reach
+        speed = max(abs(float(robot.v_min)), abs(float(robot.v_max)))
+        reach = speed * (H * self.dt + self.lookahead)
         self._static = np.array([float(mpc.collision_distance) - float(robot.radius),
-                                 float(robot.radius) + self.wall_margin, self.wall_weight])
+                                 float(robot.radius) + self.wall_margin, self.wall_weight, reach])
 
     @property
     def num_evaluations(self) -> int:

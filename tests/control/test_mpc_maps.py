@@ -194,3 +194,27 @@ def test_mpc_control_reads_the_scan_without_being_told_the_world():
     np.testing.assert_array_equal(mpc_control(mpc, obs, f), told)
     blind = mpc_control(mpc, obs[:, :observation_dim(K)], f)
     assert not np.array_equal(told, blind)  # the wall changed the control
+
+
+@pytest.mark.parametrize("cost", sorted(MPC_COSTS))
+def test_leaving_out_far_scan_points_changes_no_plan(cost):
+    """Only points that can be nearest to a reachable position are scored; the plan equals scoring them all."""
+    rng = np.random.default_rng(7)
+    B = 6
+    mpc = SamplingMPC(cost=MPC_COSTS[cost])
+    full = SamplingMPC(cost=MPC_COSTS[cost])
+    full._static = full._static.copy()
+    full._static[3] = np.inf
+    ang = 2 * np.pi * np.arange(BEAMS) / BEAMS
+    r = rng.uniform(0.6, R_OBS, (B, BEAMS))
+    pts = np.stack([r * np.cos(ang), r * np.sin(ang)], -1)
+    m = rng.random((B, BEAMS)) < 0.7
+    f = rng.uniform(-4, 4, (B, 2))
+    hp = rng.uniform(-3, 3, (B, 2, 2))
+    hv = rng.uniform(-1, 1, (B, 2, 2))
+    hm = np.ones((B, 2), bool)
+    prev = rng.uniform(0, 1, (B, 2))
+    a = mpc.plan(f, hp, hv, hm, prev, obstacle_points=pts, obstacle_mask=m)
+    b = full.plan(f, hp, hv, hm, prev, obstacle_points=pts, obstacle_mask=m)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
