@@ -178,6 +178,7 @@ def _panel_extent(panels: list[TrajectoryPanel], margin: float) -> tuple[float, 
         pts += [p.robot_path[:, :2], p.goal[None]]
         for s in p.snapshot_steps:
             pts.append(p.human_path[s][p.human_active[s]])
+        pts += list(p.obstacles)  # the whole map shows
     allp = np.concatenate(pts, axis=0)
     allp = allp[np.isfinite(allp).all(axis=1)]
     lo, hi = allp.min(axis=0) - margin, allp.max(axis=0) + margin
@@ -206,7 +207,7 @@ def trajectory_figure(panels: list[TrajectoryPanel], path, title: str | None = N
             ``(len(panels) × width, height)`` inches, i.e. that × `dpi` pixels.
         dpi: Resolution (pixels per inch).
         extent: World window (xmin, xmax, ymin, ymax) in m shared by all panels; None fits the robot paths,
-            goals and the pedestrians at the snapshot steps.
+            goals, the pedestrians at the snapshot steps and the map.
         label_observed: Also write the time beside the pedestrians inside r_obs at each snapshot.
 
     Returns:
