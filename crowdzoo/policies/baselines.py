@@ -98,11 +98,13 @@ class OrcaRobotPolicy:
     neighbouring hits less than a robot diameter apart, each hit `WALL_MARGIN` nearer), are its ORCA step's static
     obstacles
     (`crowdzoo.humans.orca.orca_step` with ``obstacles=``, RVO2's obstacle lines, ``time_horizon_obst`` of
-    `OrcaConfig` as the pedestrians use). It still aims straight at the goal: it has no global route, so a
-    wall between it and the goal (a doorway's, a dead end) can hold it until the time limit. The roadmap route
-    the pedestrians follow is map knowledge beyond the observation; an episode loop that has it (the world's
-    ``robot_waypoints("robot")``) may pass it as ``act(obs, waypoint=...)``, and the robot then aims there.
-    Observations without a scan take the obstacle-free path, bit for bit.
+    `OrcaConfig` as the pedestrians use). From the observation alone it aims straight at the goal and has no
+    global route, so a wall between it and the goal (a doorway's, a dead end) can hold it until the time limit.
+    The roadmap route the pedestrians follow is map knowledge beyond the observation (as ORCA baselines are given
+    the full state): ``act(obs, waypoint=...)`` aims at a given robot-frame point instead, and the episode loop
+    (`crowdzoo.eval.runner`) passes the world's ``robot_waypoints("robot")`` on maps, so in evaluation the robot
+    takes the pedestrians' route. Observations without a scan and no waypoint take the obstacle-free path, bit
+    for bit.
     """
 
     name = "orca"
