@@ -74,6 +74,13 @@ def square_map(edges: int, side: float) -> list[np.ndarray]:
     return out
 
 
+def free_fraction(edges: int, side: float) -> float:
+    """The share of the square left for starts and goals once the map's squares, widened by CLEARANCE, are out."""
+    polys = square_map(edges, side)
+    blocked = sum(float(np.prod(v.max(axis=0) - v.min(axis=0) + 2 * CLEARANCE)) for v in polys)
+    return 1.0 - blocked / side**2
+
+
 def _blocked(points: np.ndarray, polys: list[np.ndarray]) -> np.ndarray:
     """Points (..., 2) within CLEARANCE of a square of the map."""
     out = np.zeros(points.shape[:-1], bool)
@@ -233,7 +240,10 @@ def main() -> None:
     print(hdr)
     for edges in edge_rows:
         for n_env, n in [(1, s) for s in sizes] + [(64, 20)]:
-            if edges and n < 20:
+            if edges and free_fraction(edges, np.sqrt(n / DENSITY)) < 0.3:
+                label = f"{n_env} x {n}" if n_env > 1 else str(n)
+                print(f"{edges:>5} {label:>10}   skipped: the {edges}-edge map leaves under 30 % of the "
+                      f"{np.sqrt(n / DENSITY):.1f} m square free", flush=True)
                 continue
             r = interleaved_us(n_env, n, peers, edges)
             agents = n_env * n
