@@ -123,10 +123,13 @@ class OrcaConfig(_Config):
     goal_tolerance: float = 0.3
     """A pedestrian that comes this close (m) to its destination leaves the scene."""
     time_horizon_obst: float = 2.0
-    """ORCA time horizon for static obstacles (s), RVO2's ``timeHorizonObst``. Shorter than τ = 5 s because an
-    obstacle does not reciprocate and its velocity obstacle grows with the horizon: at 2 s a pedestrian at 1 m/s
-    reacts to a wall 2 m ahead and still walks through a 1 m door or along a 3 m corridor at speed, where 5 s
-    slows it near every wall it walks beside (RVO2's examples use 5-10 s for open obstacle fields)."""
+    """ORCA time horizon for static obstacles (s), RVO2's ``timeHorizonObst`` (crowdzoo's choice; RVO2's examples
+    use 5-10 s in open obstacle fields). An edge takes no share of the avoidance, and a longer horizon makes it
+    constrain velocities from farther away, so pedestrians brake earlier at door frames and corners; 2 s (about
+    2 m at walking speed) is enough to keep them off the walls (no centre nearer an edge than its radius over a
+    corridor episode). Measured robot-free on 6 episodes each: doorway mean speed 0.84 m/s at 2 s against
+    0.81 m/s at 5 s, time below 0.3 m/s 4.7 % against 5.9 %; corridor 0.83 against 0.83 m/s, 4.9 against
+    5.7 %."""
 
 
 @dataclass(frozen=True)

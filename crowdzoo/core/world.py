@@ -17,10 +17,11 @@ Order of one step (all envs together, done envs frozen):
        a truncation). A collision at the same step as the goal counts as a collision.
 
 **Maps.** An episode with `Episode.obstacles` puts its map into its env: the world holds every env's edges
-padded with a mask (``edges`` (B, E, 4) m, ``edge_mask`` (B, E), `crowdzoo.core.geometry.pack_edges`' form) and
-RVO2's processed obstacles (``obstacles``, `crowdzoo.humans.obstacles.pack_obstacles`, None while no env has a
-map), set at reset, so envs with different maps (or none) step together and env b is still computed from env b's
-rows only. Each map's arrays and roadmaps are built once and cached by its vertices (`map_data`). The robot's
+padded with a mask (``edges`` (B, E, 4) m, ``edge_mask`` (B, E), `crowdzoo.core.geometry.pack_edges`' form), set
+at reset, so envs with different maps (or none) step together and env b is still computed from env b's rows only
+(``any_map``: some env has a map). Each map's arrays and roadmaps are built once and cached by its vertices
+(`map_data`), where a human behaviour keeps its own per-map structure too (ORCA: RVO2's processed obstacles,
+`crowdzoo.humans.obstacles`, packed per env by `crowdzoo.humans.reactive.OrcaHumans` at reset). The robot's
 disc against an edge is a collision (`StepEvents.collision_obstacle`); the robot observes the map only through
 its range scan (`scan`, `crowdzoo.core.observation`). A batch in which no env has a map takes exactly the
 obstacle-free code path (the fused kernel of `crowdzoo.humans.reactive`), so its results are unchanged bit for
@@ -76,18 +77,22 @@ class HumanBehaviour(Protocol):
 class MapData:
     """One map's per-step arrays, built once (`map_data` caches them by the map's vertices).
 
-    polygons: the map (`crowdzoo.core.geometry.as_polygons`' tuple); edges: (E, 4) m; obstacles: RVO2's processed
-    obstacles of one env (`crowdzoo.humans.obstacles.ObstacleArrays`); `roadmap(inflation)`: its visibility
-    roadmap (`crowdzoo.core.roadmap.Roadmap`) for agents of that inflation (m), built on first use.
+    polygons: the map (`crowdzoo.core.geometry.as_polygons`' tuple); edges: (E, 4) m; `roadmap(inflation)`: its
+    visibility roadmap (`crowdzoo.core.roadmap.Roadmap`) for agents of that inflation (m), built on first use;
+    `cached(key, build)`: any other structure of the map, ``build(polygons)`` on first use (a human behaviour's).
     """
 
     def __init__(self, polygons: tuple[np.ndarray, ...]):
-        from crowdzoo.humans.obstacles import build_obstacles
-
         self.polygons = polygons
         self.edges = edges_array(polygons)
-        self.obstacles = build_obstacles(polygons)
         self._roadmaps: dict[float, Roadmap] = {}
+        self._cached: dict = {}
+
+    def cached(self, key, build):
+        """``build(polygons)``, computed once per map and `key`."""
+        if key not in self._cached:
+            self._cached[key] = build(self.polygons)
+        return self._cached[key]
 
     def roadmap(self, inflation: float) -> Roadmap:
         key = round(float(inflation), 12)
@@ -162,7 +167,7 @@ class World:
         track_pos (B, T, N, 2), track_vel (B, T, N, 2), track_active (B, T, N): the episodes' recorded tracks
         t (B,) steps taken · max_steps (B,) · done (B,) bool
         robot_present: bool, False for a robot-free crowd (module docstring)
-        has_map (B,) bool · edges (B, E, 4) m · edge_mask (B, E) bool · obstacles: the envs' maps (module
+        has_map (B,) bool · any_map bool · edges (B, E, 4) m · edge_mask (B, E) bool: the envs' maps (module
         docstring); maps: each env's `Episode.obstacles`
         scan: whether `observe` appends the range scan (True / False, or None until the first reset decides:
         True when one of its episodes has a map)
@@ -191,7 +196,7 @@ class World:
         self.has_map = np.zeros(B, bool)
         self.edges = np.zeros((B, 0, 4))
         self.edge_mask = np.zeros((B, 0), bool)
-        self.obstacles = None
+        self.any_map = False
         self._robot_route: list = [None] * B
         self._allocate(0, 1)
 
@@ -201,11 +206,11 @@ class World:
         return int(self.config.world.scan_beams) if self.scan else 0
 
     def map_data(self, b: int) -> MapData | None:
-        """Env b's map (`MapData`: edges, RVO2 obstacles, roadmaps), None where it has none."""
+        """Env b's map (`MapData`: edges, roadmaps, cached structures), None where it has none."""
         return self._map_data[b]
 
     def _pack_maps(self) -> None:
-        """`edges`, `edge_mask`, `has_map` and `obstacles` from every env's map."""
+        """`edges`, `edge_mask`, `has_map` and `any_map` from every env's map."""
         B = self.num_envs
         data = self._map_data
         self.has_map = np.array([d is not None for d in data], bool)
@@ -216,12 +221,7 @@ class World:
             if d is not None:
                 self.edges[b, : d.edges.shape[0]] = d.edges
                 self.edge_mask[b, : d.edges.shape[0]] = True
-        if self.has_map.any():
-            from crowdzoo.humans.obstacles import pack_obstacles
-
-            self.obstacles = pack_obstacles([d.obstacles if d is not None else None for d in data])
-        else:
-            self.obstacles = None
+        self.any_map = bool(self.has_map.any())
 
     # ------------------------------------------------------------------ state
     def _allocate(self, N: int, T: int) -> None:
@@ -394,7 +394,7 @@ class World:
         """The behaviour's one-call step (`OrcaHumans.fused_step`) when this world can use it: the kinematic
         robot (`_move_robot` not overridden by a physics backend) and no env with a map; else None, and `step`
         runs its parts."""
-        if type(self)._move_robot is not World._move_robot or self.obstacles is not None:
+        if type(self)._move_robot is not World._move_robot or self.any_map:
             return None
         return getattr(self.humans, "fused_step", None)
 
@@ -413,7 +413,7 @@ class World:
         """Per-env (B,) bool: the robot's disc (`RobotConfig.radius`) at `new_pose` (B, 3) overlaps an edge of
         its env's map (`crowdzoo.core.geometry.disc_hits_edges`; False without a map or without the robot). A
         physics backend may override it with its robot–obstacle contacts."""
-        if self.obstacles is None or not self.robot_present:
+        if not self.any_map or not self.robot_present:
             return np.zeros(self.num_envs, bool)
         return disc_hits_edges(np.ascontiguousarray(new_pose[:, :2]), float(self.config.robot.radius),
                                self.edges, self.edge_mask)

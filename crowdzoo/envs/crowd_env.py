@@ -516,6 +516,8 @@ class CrowdParallelEnv(ParallelEnv):
             observed=observed,
             time=float(w.t[0] * cfg.world.dt),
             extent=episode_extent(self.episode),
+            obstacles=self.episode.obstacles,
+            scan=w.range_scan()[0] if self.scan else None,
         )
 
     def render(self):

@@ -169,7 +169,7 @@ def _run(world, policy, episodes: Sequence[Episode], B: int, config: Config, rec
         running = slot_ep >= 0
         while running.any():
             obs, _ = world.observe()
-            if takes_waypoint and getattr(world, "obstacles", None) is not None:
+            if takes_waypoint and getattr(world, "any_map", False):
                 # the robot's roadmap route on a map (`World.robot_waypoints`); elsewhere the observed goal
                 waypoint = np.where(world.has_map[:, None], world.robot_waypoints("robot"),
                                     obs[:, 4:6].astype(np.float64))

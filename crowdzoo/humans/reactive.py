@@ -19,8 +19,10 @@ therefore still be hit: avoiding pedestrians is the robot's job. In a world made
 Maximum speed: `OrcaConfig.max_speed` for synthetic crowds, `OrcaConfig.eth_ucy_max_speed` (HiCrowd: 1.75 m/s)
 for ETH-UCY.
 
-**Maps.** In an env with a map (`crowdzoo.core.world.World.obstacles`) ORCA also avoids the static obstacles
-(RVO2's obstacle ORCA lines, time horizon `OrcaConfig.time_horizon_obst`), and since ORCA is local, each
+**Maps.** In an env with a map (`crowdzoo.core.world.World.has_map`) ORCA also avoids the static obstacles
+(RVO2's obstacle ORCA lines, time horizon `OrcaConfig.time_horizon_obst`; RVO2's processed obstacles built once
+per map, `crowdzoo.humans.obstacles.build_obstacles`, and packed per env at reset into ``OrcaHumans.obstacles``),
+and since ORCA is local, each
 pedestrian follows a global route: its preferred velocity points at its next roadmap waypoint (RVO2's
 ``examples/Roadmap.cpp`` rule, `crowdzoo.core.roadmap.next_waypoints`: the destination when it sees it, else
 the visible roadmap node on the shortest route), at its preferred speed; only the last leg, to the destination
@@ -43,6 +45,7 @@ from crowdzoo.core.world import _advance
 from crowdzoo.config import DEFAULT, OrcaConfig
 from crowdzoo.core.robot import arc_batch, clip_limits
 from crowdzoo.core.roadmap import next_waypoints_batch
+from crowdzoo.humans.obstacles import build_obstacles, pack_obstacles
 from crowdzoo.humans.orca import _orca_batch_unchecked, orca_step
 
 
@@ -55,6 +58,8 @@ class OrcaHumans:
         self.orca = orca
         self.entry = np.zeros((1, 0), np.int64)
         self.max_speed = np.zeros((1, 0))
+        self.obstacles = None
+        """The envs' maps for ORCA (`crowdzoo.humans.obstacles.pack_obstacles`), None while no env has one."""
 
     def _ensure(self, world) -> None:
         if self.entry.shape != (world.num_envs, world.N):
@@ -81,6 +86,12 @@ class OrcaHumans:
                 rm = data.roadmap(infl)
                 routes[b] = (rm, np.ascontiguousarray(rm.distances_to(world.human_goal[b])))
         self._route_key = None  # repack on the next step
+        if getattr(world, "any_map", False):
+            self.obstacles = pack_obstacles([
+                None if world.map_data(b) is None else world.map_data(b).cached("rvo2_obstacles", build_obstacles)
+                for b in range(B)])
+        else:
+            self.obstacles = None
 
     def _waypoints(self, world) -> np.ndarray:
         """Where each pedestrian heads this step: (B, N, 2) m (`next_waypoints_batch` over the envs' maps)."""
@@ -143,7 +154,7 @@ class OrcaHumans:
         radius = np.empty((B, N + 1))
         vmax = np.empty((B, N + 1))
         mask = np.empty((B, N + 1), bool)
-        on_map = getattr(world, "obstacles", None) is not None
+        on_map = self.obstacles is not None
         targets = self._waypoints(world) if on_map else world.human_goal
         pref_o = pref_override if has_override else np.zeros((B, N, 2))
         over = override if has_override else np.zeros((B, N), bool)
@@ -159,7 +170,7 @@ class OrcaHumans:
             all_pos, all_vel, all_pref, radius, vmax,
             dt=dt, neighbor_dist=self.orca.neighbor_dist, max_neighbors=self.orca.max_neighbors,
             time_horizon=self.orca.time_horizon, mask=mask,
-            obstacles=world.obstacles if on_map else None,
+            obstacles=self.obstacles if on_map else None,
             time_horizon_obst=self.orca.time_horizon_obst if on_map else None,
         )
         new_pos = np.empty((B, N, 2))

@@ -106,7 +106,7 @@ def test_obstacle_free_env_beside_maps_equals_the_fused_path():
 def test_obstacle_free_world_observes_no_scan():
     world = World(2, make_behaviour("orca"))
     world.reset([synthetic_episode("test", 0), synthetic_episode("test", 1)])
-    assert world.scan is False and world.obstacles is None
+    assert world.scan is False and not world.any_map
     assert world.observe()[0].shape == (2, observation_dim(K))
     with pytest.raises(ValueError, match="doorway/test/0000.*no range scan"):
         world.reset([generate_episode("doorway", "test", 0)], [0])
