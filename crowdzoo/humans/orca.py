@@ -2,8 +2,8 @@
 
 Reference: J. van den Berg, S. J. Guy, M. Lin, D. Manocha, "Reciprocal n-body collision avoidance",
 Robotics Research (ISRR 2009), Springer Tracts in Advanced Robotics 70, 2011, pp. 3-19; and its reference
-implementation, the RVO2 library (van den Berg, Guy, Snape, Lin, Manocha, UNC; Apache-2.0), whose agent-only
-`RVOSimulator::doStep` this module reproduces step for step, in float64.
+implementation, the RVO2 library 2.0 (van den Berg, Guy, Snape, Lin, Manocha, UNC; Apache-2.0), whose
+`RVOSimulator::doStep`, with static obstacles or without, this module reproduces step for step, in float64.
 
 The algorithm (one call of :func:`orca_step` is one RVO2 ``doStep`` without the position update):
 
@@ -33,7 +33,20 @@ The caller then integrates ``p += v_new * dt`` for all agents together, like RVO
 
 **Conformance** (``tests/test_orca.py``, against trajectories recorded from RVO2): one step from a recorded
 state lands within 3e-6 m of the stock float32 library's next state, and within 2e-18 m (mostly bit for bit) of
-a float64 build of RVO2's; whole 60-120 step runs follow the float64 build to 5e-9 m.
+a float64 build of RVO2's; whole 60-120 step runs follow the float64 build to 5e-9 m. With obstacles
+(``tests/test_orca_obstacles.py``): one step from every recorded state of the float64 build is bit for bit its
+next velocity; against stock float32 RVO2 and fresh ``pyrvo`` maps, see that file for the measured differences.
+
+**Static obstacles** (paper Sec. 4; ``obstacles=`` of :func:`orca_step`). A map of counterclockwise polygons and
+two-vertex wall segments is processed once, as RVO2's ``processObstacles`` does, into its obstacle list and k-d tree
+with split edges (`crowdzoo.humans.obstacles`). Each agent then takes the edges within
+``time_horizon_obst * max_speed + radius`` whose outer side it is on, nearest first in RVO2's tree order, and
+turns each into one ORCA half-plane *before* its agent lines, with full responsibility (no 1/2) and the obstacle
+time horizon: RVO2's ``alreadyCovered`` test skips an edge whose velocity obstacle earlier lines cover, vertex
+convexity and the "foreign leg" checks pick the legs, and a collision with an edge or a convex vertex gives a line
+through the origin. ``linear_program3`` keeps the obstacle lines hard and relaxes only the agent lines. A batch
+of environments may share one map or have one each (``pack_obstacles``: padded arrays with a vertex count per env);
+the kernels read one environment's arrays at a time.
 
 **A robot that does not run ORCA.** To let ORCA pedestrians avoid a robot driven by another policy, pass the
 robot as one more ordinary agent (its position, its *current* velocity, its radius) and ignore the velocity
@@ -46,7 +59,9 @@ operations, so results are reproducible bit for bit on one machine and a batch o
 the answers of separate calls. One deliberate difference from RVO2: when two overlapping agents have a relative
 velocity of exactly ``(p_j - p_i) / dt`` (e.g. two agents at the same point with the same velocity), RVO2
 divides by zero and returns NaN; crowdzoo pushes them apart along x (the lower index to -x) instead. And vectors
-shorter than 1e-150 are rescaled before normalising, where RVO2 would lose precision to underflow.
+shorter than 1e-150 are rescaled before normalising, where RVO2 would lose precision to underflow. An agent exactly
+at the end of an edge's projection (``s == 1``) within its radius counts as touching the edge, as in RVO2's
+current sources; RVO2 2.0.1-2.0.2 (bundled by Python-RVO2) took a square root of a negative number there.
 """
 
 from __future__ import annotations
