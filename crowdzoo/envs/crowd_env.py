@@ -574,6 +574,10 @@ def episode_extent(episode, margin: float = 1.0) -> tuple[float, float, float, f
         if inside.any():
             lo = np.minimum(lo + 5.0, hp[inside].min(axis=0))
             hi = np.maximum(hi - 5.0, hp[inside].max(axis=0))
+    obstacles = getattr(episode, "obstacles", ())
+    if len(obstacles):  # a map: the window takes in the whole map (a doorway's two rooms, not only the paths)
+        pts = np.concatenate([np.asarray(p, dtype=np.float64) for p in obstacles])
+        lo, hi = np.minimum(lo, pts.min(axis=0)), np.maximum(hi, pts.max(axis=0))
     lo, hi = lo - margin, hi + margin
     c, half = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo))
     return (c[0] - half, c[0] + half, c[1] - half, c[1] + half)

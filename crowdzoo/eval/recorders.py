@@ -144,6 +144,7 @@ class Frames(_EpisodeVideo):
 
         self._n = episode.num_humans
         self._extent = episode_extent(episode)
+        self._obstacles = tuple(getattr(episode, "obstacles", ()))
         self._trail: list[np.ndarray] = []
         self._human_trail: list[np.ndarray] = []
 
@@ -171,6 +172,7 @@ class Frames(_EpisodeVideo):
             observed=observed,
             time=float(world.t[b] * cfg.world.dt),
             extent=self._extent,
+            obstacles=self._obstacles,
         )
         return render_frame(snap) if self.size is None else render_frame(snap, size=self.size)
 
