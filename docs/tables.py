@@ -17,6 +17,9 @@ Which files are read:
   the same method. ``reachability_*.json`` feed the ceiling block.
 * ``docs/results/val/*.json``: validation-split runs (`docs/select_on_val.py`), ranked per setting.
 
+The runs on the map scenarios (corridor, doorway, junction, room) go into docs/maps.md, between
+``<!-- tables:maps:start -->`` and ``<!-- tables:maps:end -->``.
+
 A row is named by what the file records, not by its file name: the policy; for an MPC, where it aims and its cost
 (the preset name of `crowdzoo.policies.base.POLICIES` when one matches); for HiCrowd, its checkpoint:
 ``policies/hicrowd/<dataset>_<setting>.pt`` is the recommended one, ``ablations/<d>_<s>_sac_goal_paper.pt`` the
@@ -47,7 +50,10 @@ from crowdzoo.eval.stats import confidence_intervals
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "docs" / "results"
 SETTINGS = [(d, s) for d in ("synthetic", "eth_ucy") for s in ("online", "offline")]
-DATASET_NAMES = {"synthetic": "synthetic", "eth_ucy": "ETH-UCY"}
+DATASET_NAMES = {"synthetic": "synthetic", "eth_ucy": "ETH-UCY", "corridor": "corridor", "doorway": "doorway",
+                 "junction": "junction", "room": "room"}
+MAP_SETTINGS = [(d, s) for d in ("corridor", "doorway", "junction", "room") for s in ("online", "offline")]
+"""The map scenarios (`crowdzoo.scenarios.maps`), in docs/maps.md's table."""
 
 PAPER_HICROWD = {("eth_ucy", "online"): (1.00, 19.10, 0.001), ("synthetic", "online"): (1.00, 30.88, 0.000),
                  ("eth_ucy", "offline"): (0.88, 21.82, 0.001), ("synthetic", "offline"): (0.99, 35.21, 0.000)}
@@ -226,6 +232,8 @@ def _unique(rows: list[Row]) -> dict[str, Row]:
 
 
 def _digits(key: str) -> int:
+    if key in ("CR_human", "CR_obstacle"):
+        return 3
     if key in METRICS:
         return 2 if key in ("NT", "PL", "MP") else 3
     from crowdzoo.eval.social import SOCIAL_METRICS
@@ -462,6 +470,27 @@ def reachability_block(folder: Path) -> str:
     return "\n".join(lines) if found else "No reachability results yet (`crowdzoo data reachability --json`)."
 
 
+def maps_block(test_rows: list[Row]) -> str:
+    """docs/maps.md's table: every method run on each map scenario × setting, collisions split by cause."""
+    cols = ["SR", "CR_human", "CR_obstacle", "TR", "NT", "FF"]
+    parts = []
+    for d, s in MAP_SETTINGS:
+        here = [r for r in test_rows if (r.dataset, r.setting, r.backend, r.robot) == (d, s, "kinematic", "paper")]
+        if not here:
+            continue
+        uniq = _unique(here)
+        lines = [f"**{_title(d, s, uniq.values())}**", "", "| Method | " + " | ".join(cols) + " |",
+                 "|---|" + "---:|" * len(cols)]
+        for label, r in uniq.items():
+            lines.append(f"| {label} | " + " | ".join(compact_cell(k, r.metrics.get(k), r.ci.get(k)) for k in cols)
+                         + " |")
+        parts.append("\n".join(lines))
+    if not parts:
+        return "No map results yet."
+    return "\n\n".join(parts + ["95 % intervals in brackets (Wilson for SR and TR, a bootstrap for NT and FF); "
+                                  "CR_human + CR_obstacle = CR."])
+
+
 def results_blocks(test_rows: list[Row], val_rows: list[Row], folder: Path) -> dict[str, str]:
     """NAME -> generated text of every block of docs/results.md."""
     blocks = {}
@@ -500,6 +529,10 @@ def render(results: Path = RESULTS, readme: Path = REPO / "README.md",
         text = replace_between(text, f"<!-- tables:{name}:start -->", f"<!-- tables:{name}:end -->", body,
                                doc.name)
     out[doc] = text
+    maps_doc = doc.with_name("maps.md")
+    if maps_doc.is_file():
+        out[maps_doc] = replace_between(maps_doc.read_text(), "<!-- tables:maps:start -->",
+                                        "<!-- tables:maps:end -->", maps_block(test_rows), maps_doc.name)
     return out
 
 
