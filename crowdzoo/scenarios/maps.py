@@ -53,6 +53,7 @@ from crowdzoo.config import DEFAULT, Config
 from crowdzoo.core.episode import Episode, finite_difference_velocities
 from crowdzoo.core.geometry import as_polygons, check_clear, obstacle_at, rectangle
 from crowdzoo.core.roadmap import Roadmap
+from crowdzoo.scenarios.lazy import LazyEpisodes
 
 SPLITS = {"train": (0, 3000), "val": (2, 500), "test": (1, 500)}
 """split -> (split id used in the seed, number of episodes): the synthetic dataset's ids and sizes."""
@@ -507,7 +508,7 @@ def _draw_episode(name: str, split: str, index: int, seed_seq, scene, config: Co
     return ep
 
 
-class MapEpisodes(Sequence):
+class MapEpisodes(LazyEpisodes):
     """The lazy episode set of one map scenario and split: episodes are generated on access, not held in memory."""
 
     def __init__(self, name: str, split: str = "test", scenario=None, config: Config = DEFAULT):
@@ -515,19 +516,10 @@ class MapEpisodes(Sequence):
         if split not in SPLITS:
             raise ValueError(f"unknown split {split!r}; valid splits are {list(SPLITS)}")
         self.name, self.split, self.config = name, split, config
+        self.label = name
         self._n = SPLITS[split][1]
 
-    def __len__(self) -> int:
-        return self._n
-
-    def __getitem__(self, i):
-        if isinstance(i, slice):
-            return [self[j] for j in range(*i.indices(self._n))]
-        i = int(i)
-        if i < 0:
-            i += self._n
-        if not 0 <= i < self._n:
-            raise IndexError(f"{self.name} {self.split} has {self._n} episodes, index {i} is out of range")
+    def _episode(self, i: int) -> Episode:
         return generate_episode(self.name, self.split, i, self.scenario, self.config)
 
 
@@ -600,14 +592,7 @@ class RecordedMapEpisodes(MapEpisodes):
     def __init__(self, name: str, split: str = "test", config: Config = DEFAULT):
         super().__init__(name, split, config=config)
 
-    def __getitem__(self, i):
-        if isinstance(i, slice):
-            return [self[j] for j in range(*i.indices(self._n))]
-        i = int(i)
-        if i < 0:
-            i += self._n
-        if not 0 <= i < self._n:
-            raise IndexError(f"{self.name} {self.split} has {self._n} episodes, index {i} is out of range")
+    def _episode(self, i: int) -> Episode:
         return recorded_episode(self.name, self.split, i, self.config)
 
 

@@ -17,13 +17,13 @@ the splits never share a seed.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from crowdzoo.config import DEFAULT, Config
 from crowdzoo.core.episode import Episode, straight_line_time_limit
+from crowdzoo.scenarios.lazy import LazyEpisodes
 
 SPLITS = {"train": (0, 3000), "val": (2, 500), "test": (1, 500)}
 """split -> (split id used in the seed, number of episodes)."""
@@ -162,8 +162,10 @@ def _draw_episode(split: str, index: int, seed_seq, flows: SyntheticFlows, confi
     )
 
 
-class SyntheticEpisodes(Sequence):
+class SyntheticEpisodes(LazyEpisodes):
     """The lazy episode set of one split: episodes are generated on access, not held in memory."""
+
+    label = "synthetic"
 
     def __init__(self, split: str = "test", flows: SyntheticFlows = SyntheticFlows(), config: Config = DEFAULT):
         if split not in SPLITS:
@@ -171,17 +173,7 @@ class SyntheticEpisodes(Sequence):
         self.split, self.flows, self.config = split, flows, config
         self._n = SPLITS[split][1]
 
-    def __len__(self) -> int:
-        return self._n
-
-    def __getitem__(self, i):
-        if isinstance(i, slice):
-            return [self[j] for j in range(*i.indices(self._n))]
-        i = int(i)
-        if i < 0:
-            i += self._n
-        if not 0 <= i < self._n:
-            raise IndexError(f"synthetic {self.split} has {self._n} episodes, index {i} is out of range")
+    def _episode(self, i: int) -> Episode:
         return generate_episode(self.split, i, self.flows, self.config)
 
 
