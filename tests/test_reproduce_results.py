@@ -12,7 +12,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / "benchmarks" / "reproduce_results.py"
-SMALL = ("straight_synthetic_online.json", "mpc_synthetic_offline.json")
+SMALL = ("straight_synthetic_online.json", "mpc_synthetic_offline.json", "orca_doorway_offline.json")
 
 
 @pytest.fixture(scope="module")
