@@ -302,13 +302,9 @@ def run_benchmark(cells: Sequence[Cell], out: str | Path, run_cell: RunCell, *, 
         argvs = {c.name: c.eval_argv(split, Path(tmp) / f"{c.name}.json", episodes, data_dir) for c, _ in todo}
         try:
             if use_ray:
-                started = not ray.is_initialized()
-                if started:
-                    if address:
-                        ray.init(address=address, log_to_driver=False)
-                    else:
-                        ray.init(num_cpus=int(workers), include_dashboard=False, log_to_driver=False)
-                try:
+                from crowdzoo.eval.distributed import ray_cluster
+
+                with ray_cluster(workers, address):
                     task = ray.remote(num_cpus=1)(run_one)
                     # longest first (by episodes), so that the big cells do not start last
                     order = sorted(todo, key=lambda ck: -ck[1]["episodes"])
@@ -322,9 +318,6 @@ def run_benchmark(cells: Sequence[Cell], out: str | Path, run_cell: RunCell, *, 
                             failed(c, k, exc)
                         else:
                             finish(c, k, *done)
-                finally:
-                    if started:
-                        ray.shutdown()
             else:
                 for c, k in todo:
                     try:

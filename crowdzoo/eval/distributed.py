@@ -11,6 +11,7 @@ existing one is joined with ``address``.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Sequence
 
 from crowdzoo.config import DEFAULT, Config
@@ -31,6 +32,28 @@ def shard_bounds(n: int, workers: int, batch: int) -> list[tuple[int, int]]:
     return [(s * batch, min(n, (s + per) * batch)) for s in range(0, batches, per)]
 
 
+@contextlib.contextmanager
+def ray_cluster(workers: int, address: str | None = None, hint: str = RAY_HINT):
+    """Ray, connected for the duration of the block: to the cluster at `address`, or to a local cluster of
+    `workers` CPUs started here; one already initialised is used as it is. Only a cluster this call connected to
+    is shut down at the end, so callers that bring their own keep it. Yields the `ray` module."""
+    try:
+        import ray
+    except ImportError as exc:
+        raise ModuleNotFoundError(hint) from exc
+    started = not ray.is_initialized()
+    if started:
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=int(workers), include_dashboard=False, log_to_driver=False)
+    try:
+        yield ray
+    finally:
+        if started:
+            ray.shutdown()
+
+
 def _run_shard(name: str, kwargs: dict, episodes: list[Episode], eval_kwargs: dict):
     import torch
 
@@ -49,22 +72,12 @@ def evaluate_sharded(policy_name: str, policy_kwargs: dict, episodes: Sequence[E
 
     Returns the same `EvalResult` (records in episode order, metrics) as one process would.
     """
-    try:
-        import ray
-    except ImportError as exc:
-        raise ModuleNotFoundError(RAY_HINT) from exc
     if int(workers) < 1:
         raise ValueError(f"--workers must be >= 1, got {workers}")
     episodes = [episodes[i] for i in range(len(episodes))]
     if not episodes:
         raise ValueError("no episodes to evaluate")
-    started = not ray.is_initialized()
-    if started:
-        if address:
-            ray.init(address=address, log_to_driver=False)
-        else:
-            ray.init(num_cpus=int(workers), include_dashboard=False, log_to_driver=False)
-    try:
+    with ray_cluster(workers, address) as ray:
         task = ray.remote(num_cpus=1)(_run_shard)
         eval_kwargs = {"human_policy": human_policy, "backend": backend, "config": config, "num_envs": num_envs,
                        "social": social}
@@ -84,8 +97,5 @@ def evaluate_sharded(policy_name: str, policy_kwargs: dict, episodes: Sequence[E
                 bar.update(b - a)
         if bar is not None:
             bar.close()
-    finally:
-        if started:
-            ray.shutdown()
     records = [r for a in sorted(done) for r in done[a]]
     return EvalResult(records, aggregate(records))

@@ -62,20 +62,11 @@ def train_seeds(method: str, args, seeds: list[int], *, workers: int = 1, addres
         a.seed, a.out, a.quiet = s, str((parent / f"seed{s}").resolve()), True
         runs.append(a)
     if int(workers) > 1 or address:
-        try:
-            import ray
-        except ImportError as exc:
-            raise ModuleNotFoundError(RAY_HINT) from exc
-        started = not ray.is_initialized()
-        if started:
-            ray.init(**({"address": address} if address else {"num_cpus": int(workers), "include_dashboard": False}),
-                     log_to_driver=False)
-        try:
+        from crowdzoo.eval.distributed import ray_cluster
+
+        with ray_cluster(workers, address, hint=RAY_HINT) as ray:
             task = ray.remote(num_cpus=1)(train_one)
             summaries = ray.get([task.remote(method, a) for a in runs])
-        finally:
-            if started:
-                ray.shutdown()
     else:
         summaries = [train_one(method, a) for a in runs]
     rows = [{"seed": s, "run": m["run"], "selected": m["selected"], "final": m["final"],
