@@ -108,14 +108,9 @@ class TrajectoryPanel:
             raise ValueError(f"TrajectoryPanel.outcome must be one of {list(OUTCOMES)}, got {self.outcome!r}")
         if not (self.dt > 0):
             raise ValueError(f"TrajectoryPanel.dt must be > 0 (s), got {self.dt!r}")
-        obstacles = []
-        for k, v in enumerate(self.obstacles):
-            v = np.asarray(v, dtype=np.float64)
-            if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 2 or not np.isfinite(v).all():
-                raise ValueError(f"TrajectoryPanel.obstacles[{k}] must be a finite (M, 2) vertex array with M >= 2, "
-                                 f"got shape {v.shape}")
-            obstacles.append(v)
-        self.obstacles = tuple(obstacles)
+        from crowdzoo.viz.frames import check_obstacles
+
+        self.obstacles = check_obstacles(self.obstacles, "TrajectoryPanel.obstacles")
 
     @property
     def duration(self) -> float:

@@ -124,14 +124,7 @@ class FrameData:
         self.time = float(self.time)
         if self.extent is not None:
             self.extent = _check_extent(self.extent, "FrameData.extent")
-        obstacles = []
-        for k, v in enumerate(self.obstacles):
-            v = np.asarray(v, dtype=np.float64)
-            if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 2 or not np.isfinite(v).all():
-                raise ValueError(f"FrameData.obstacles[{k}] must be a finite (M, 2) vertex array with M >= 2, got "
-                                 f"shape {v.shape}")
-            obstacles.append(v)
-        self.obstacles = tuple(obstacles)
+        self.obstacles = check_obstacles(self.obstacles, "FrameData.obstacles")
         if self.scan is not None:
             self.scan = np.asarray(self.scan, dtype=np.float64)
             if self.scan.ndim != 1 or self.scan.size == 0:
@@ -187,6 +180,18 @@ DEFAULT_STYLE = FrameStyle()
 
 # ---------------------------------------------------------------------------------------------------------------
 # World -> pixel map
+
+
+def check_obstacles(obstacles, name: str) -> tuple[np.ndarray, ...]:
+    """A map to draw as float64 (M, 2) vertex arrays, M >= 2; a one-line ValueError naming `name`[k] otherwise.
+    (Drawing needs no winding check: `crowdzoo.core.geometry.as_polygons` validates maps where they are made.)"""
+    out = []
+    for k, v in enumerate(obstacles):
+        v = np.asarray(v, dtype=np.float64)
+        if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 2 or not np.isfinite(v).all():
+            raise ValueError(f"{name}[{k}] must be a finite (M, 2) vertex array with M >= 2, got shape {v.shape}")
+        out.append(v)
+    return tuple(out)
 
 
 def _check_extent(extent, name: str) -> tuple[float, float, float, float]:
