@@ -7,7 +7,12 @@ with 5 (a fixed figure, kept as a column). The peers are measured here, in the s
 (its Gymnasium and PettingZoo envs, and a Gymnasium SyncVectorEnv of them) and ir-sim 2.12 (ORCA group behaviour
 through `pyrvo`). Goal: >= 5k steps/s single and >= 20k batched at 20 humans, on one core.
 
-    python benchmarks/env.py [--seconds 1] [--rounds 5] [--no-peers]
+    python benchmarks/env.py [--seconds 1] [--rounds 5] [--no-peers] [--no-maps]
+
+The map table (`--no-maps` leaves it out) times `vector_env` on each map scenario (`crowdzoo.scenarios.maps`) in
+both settings, on its first B test episodes, beside the obstacle-free synthetic dataset in the same setting and B
+(its anchor, measured in the same rounds): the ratio is what the map costs (obstacle ORCA on the roadmap online,
+the range scan and the robot's edge collision test in both settings).
 
 Every timer runs once per round, in the same order, for `--seconds`; rounds interleave so that load on the shared
 machine hits every row alike. A row gives the median over rounds; a peer row gives crowdzoo's rate divided by
@@ -26,7 +31,10 @@ import sys
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
+import numpy as np  # noqa: E402
 import peers as P  # noqa: E402
+
+import crowdzoo  # noqa: E402
 from peers import crowd_episode  # noqa: E402,F401  (kept importable from here)
 
 CROWDNAV = {5: 3400.0, 20: 162.0}
@@ -40,8 +48,55 @@ PAIRS = [
     ("64 envs", "cz_vector_64", "SyncVectorEnv of 64 NavgroundEnv", "ng_vector_64"),
     ("raw world step, one env", "cz_world", "ir-sim 2.12 env.step (pyrvo ORCA, no observation)", "irsim"),
 ]
+MAP_B = (1, 64)
+SETTINGS = {"online": "orca", "offline": "replay"}
 CZ_LABEL = {"cz_world": "World.step + observe, B = 1", "cz_vector_1": "vector_env, B = 1",
             "cz_parallel": "parallel_env", "cz_vector_64": "vector_env, B = 64"}
+
+
+def dataset_vector(dataset: str, setting: str, B: int, episodes=None):
+    """`crowdzoo.vector_env` of B envs on `dataset`'s first B test episodes, stepping the peers' robot action."""
+    from crowdzoo.scenarios import get_episodes
+
+    episodes = episodes if episodes is not None else get_episodes(dataset, "test")
+    env = crowdzoo.vector_env(num_envs=B, episodes=[episodes[i] for i in range(B)], human_policy=SETTINGS[setting])
+    env.reset(seed=0)
+    a = np.tile([P.ROBOT_ACTION], (B, 1))
+    step = lambda: env.step(a)  # noqa: E731
+    for _ in range(20):
+        step()
+    return lambda seconds: P._loop(step, seconds, B)
+
+
+def build_maps() -> dict:
+    """Timers of the map table: every map scenario × setting × B, and the synthetic anchor of each setting × B."""
+    from crowdzoo.scenarios import MAP_DATASETS, get_episodes
+
+    t = {}
+    for name in ("synthetic",) + MAP_DATASETS:
+        eps = get_episodes(name, "test")
+        for setting in SETTINGS:
+            for B in MAP_B:
+                t[f"map_{name}_{setting}_{B}"] = dataset_vector(name, setting, B, eps)
+    return t
+
+
+def print_maps(rates: dict, rounds: int) -> None:
+    from crowdzoo.scenarios import MAP_DATASETS
+
+    print()
+    print(f"Maps: vector_env on each map scenario's first B test episodes against the synthetic dataset (no map) in "
+          f"the same setting and B, env-steps/s, medians of {rounds} interleaved rounds; ratio = map / synthetic in "
+          f"each round, then its median")
+    print("| scenario | setting | B | env-steps/s | synthetic env-steps/s | ratio (median) |")
+    print("|---|---|---:|---:|---:|---:|")
+    for name in MAP_DATASETS:
+        for setting in SETTINGS:
+            for B in MAP_B:
+                m, a = rates[f"map_{name}_{setting}_{B}"], rates[f"map_synthetic_{setting}_{B}"]
+                per = [x / y for x, y in zip(m, a)]
+                print(f"| {name} | {setting} | {B} | {statistics.median(m):,.0f} | {statistics.median(a):,.0f} | "
+                      f"{statistics.median(per):.2f}× |")
 
 
 def build(peers: bool) -> dict:
@@ -65,10 +120,13 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=1.0, help="seconds per timer per round")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--no-peers", action="store_true", help="time crowdzoo only")
+    ap.add_argument("--no-maps", action="store_true", help="leave out the map scenarios' table")
     args = ap.parse_args()
     print(f"# python benchmarks/env.py --seconds {args.seconds} --rounds {args.rounds}  ({P.stamp()}, "
           f"NUMBA_NUM_THREADS={os.environ['NUMBA_NUM_THREADS']})", flush=True)
     timers = build(not args.no_peers)
+    if not args.no_maps:
+        timers.update(build_maps())
     rates = P.interleave(timers, args.seconds, args.rounds)
     med = {k: statistics.median(v) for k, v in rates.items()}
     alias = {"cz_vector_1": "vector_20_1", "cz_vector_64": "vector_20_64", "cz_parallel": "parallel_20"}
@@ -87,6 +145,8 @@ def main() -> None:
                   f"{'≥ %d' % goal if goal else '–'} |")
     print(f"| World.step + observe | {PEER_N} | 1 | {med['cz_world']:,.0f} | 162.0 | "
           f"{med['cz_world'] / 162.0:.0f}× | – |")
+    if not args.no_maps:
+        print_maps(rates, args.rounds)
     if args.no_peers:
         return
 
