@@ -12,7 +12,13 @@ import math
 from pathlib import Path
 from typing import Sequence
 
-from crowdzoo.train.scaffold import describe
+
+def describe(point: dict) -> str:
+    """"SR 0.72, NT 14.1 s at 3,000 transitions" for a curve point."""
+    nt = point.get("NT")
+    nt_text = f", NT {nt:.1f} s" if nt is not None and math.isfinite(nt) else ""
+    return f"SR {point['SR']:.2f}{nt_text} at {point['transitions']:,} transitions"
+
 
 DATASET_WORDS = {"synthetic": "synthetic", "eth_ucy": "ETH-UCY"}
 SETTING_WORDS = {"online": "online (ORCA pedestrians)", "offline": "offline (replayed tracks)"}

@@ -46,6 +46,7 @@ import numpy as np
 
 from crowdzoo.config import DEFAULT, Config
 from crowdzoo.train import common
+from crowdzoo.train.card import describe
 
 SELECTION = ("the best validation success rate (SR) among the curve points whose weights at least one gradient step "
              "has changed, ties broken by the lower navigation time (NT), the latest point winning full ties")
@@ -74,13 +75,6 @@ class Selection:
 
     def __init__(self, index: int, point: dict, warning: str | None):
         self.index, self.point, self.warning = index, point, warning
-
-
-def describe(point: dict) -> str:
-    """"SR 0.72, NT 14.1 s at 3,000 transitions" for a curve point."""
-    nt = point.get("NT")
-    nt_text = f", NT {nt:.1f} s" if nt is not None and math.isfinite(nt) else ""
-    return f"SR {point['SR']:.2f}{nt_text} at {point['transitions']:,} transitions"
 
 
 def select(points: Sequence[dict]) -> Selection:
