@@ -314,8 +314,8 @@ def cmd_compare(args) -> int:
                              "not the same episodes")
     name_a = args.name_a or a.get("policy", "A")
     name_b = args.name_b or b.get("policy", "B")
-    if name_a == name_b:
-        name_a, name_b = f"A ({name_a})", f"B ({name_b})"
+    if name_a == name_b:  # the same policy twice (two checkpoints, say): the file names tell them apart
+        name_a, name_b = f"A ({Path(args.a).stem})", f"B ({Path(args.b).stem})"
     comparison = paired_comparison(a["records"], b["records"])
     print(f"**{name_b} against {name_a} on {a.get('dataset')} ({a.get('setting')}, {len(a['records'])} paired "
           f"episodes, {a.get('backend')})**\n")

@@ -136,7 +136,7 @@ def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str],
     algo = summary["label"].split()[-1]
     title = f"HiCrowd ({algo}), {DATASET_WORDS[ds]}, {SETTING_WORDS[st]}{title_extra}: `{name}.pt`"
     env = "CROWDZOO_DATA=/path/to/eth_ucy " if ds == "eth_ucy" else ""
-    text = model_card(summary, curve, title=title, status=f"**Status: {status}**", image=f"{name}_curve.png",
+    text = model_card(summary, curve, title=title, status=f"**Status: {status}**", image=f"{Path(name).name}_curve.png",
                       command=f"{env}{summary['command']}")
     ev = json.loads(eval_json.read_text())
     lines = [
