@@ -31,11 +31,10 @@ import sys
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-import numpy as np  # noqa: E402
 import peers as P  # noqa: E402
-
-import crowdzoo  # noqa: E402
 from peers import crowd_episode  # noqa: E402,F401  (kept importable from here)
+
+from crowdzoo.humans import SETTINGS  # noqa: E402
 
 CROWDNAV = {5: 3400.0, 20: 162.0}
 PEER_N = 20
@@ -49,23 +48,8 @@ PAIRS = [
     ("raw world step, one env", "cz_world", "ir-sim 2.12 env.step (pyrvo ORCA, no observation)", "irsim"),
 ]
 MAP_B = (1, 64)
-SETTINGS = {"online": "orca", "offline": "replay"}
 CZ_LABEL = {"cz_world": "World.step + observe, B = 1", "cz_vector_1": "vector_env, B = 1",
             "cz_parallel": "parallel_env", "cz_vector_64": "vector_env, B = 64"}
-
-
-def dataset_vector(dataset: str, setting: str, B: int, episodes=None):
-    """`crowdzoo.vector_env` of B envs on `dataset`'s first B test episodes, stepping the peers' robot action."""
-    from crowdzoo.scenarios import get_episodes
-
-    episodes = episodes if episodes is not None else get_episodes(dataset, "test")
-    env = crowdzoo.vector_env(num_envs=B, episodes=[episodes[i] for i in range(B)], human_policy=SETTINGS[setting])
-    env.reset(seed=0)
-    a = np.tile([P.ROBOT_ACTION], (B, 1))
-    step = lambda: env.step(a)  # noqa: E731
-    for _ in range(20):
-        step()
-    return lambda seconds: P._loop(step, seconds, B)
 
 
 def build_maps() -> dict:
@@ -75,9 +59,9 @@ def build_maps() -> dict:
     t = {}
     for name in ("synthetic",) + MAP_DATASETS:
         eps = get_episodes(name, "test")
-        for setting in SETTINGS:
+        for setting, human_policy in SETTINGS.items():
             for B in MAP_B:
-                t[f"map_{name}_{setting}_{B}"] = dataset_vector(name, setting, B, eps)
+                t[f"map_{name}_{setting}_{B}"] = P.vector_timer([eps[i] for i in range(B)], human_policy)
     return t
 
 

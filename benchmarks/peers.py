@@ -131,7 +131,13 @@ def crowdzoo_world(n: int, B: int = 1):
 
 def crowdzoo_vector(n: int, B: int = 1):
     """`crowdzoo.vector_env` (robot-only Gymnasium VectorEnv, same-step autoreset)."""
-    env = crowdzoo.vector_env(num_envs=B, episodes=[crowd_episode(n, s) for s in range(B)], human_policy="orca")
+    return vector_timer([crowd_episode(n, s) for s in range(B)], "orca")
+
+
+def vector_timer(episodes: list, human_policy: str):
+    """A timer of `crowdzoo.vector_env` with one env per episode of `episodes`, stepping `ROBOT_ACTION`."""
+    B = len(episodes)
+    env = crowdzoo.vector_env(num_envs=B, episodes=episodes, human_policy=human_policy)
     env.reset(seed=0)
     a = np.tile([ROBOT_ACTION], (B, 1))
     step = lambda: env.step(a)  # noqa: E731
