@@ -218,8 +218,6 @@ class HiCrowdPolicy:
             if cost is None:
                 cost = checkpoint_cost(self.meta)
         K = config.world.max_humans_observed
-        self.obs_dim = observation_dim(K)
-        """Length of the robot observations `act` takes."""
         self.planner = None
         """The space-time planner of the "plan" prior (`plan_prior_point`), None for the other priors."""
         extra = 0
@@ -228,9 +226,16 @@ class HiCrowdPolicy:
 
             self.planner = SpaceTimePlanner(planner_config(self.spec), config.robot, config.world)
             extra = PLAN_FEATURES
-        if self.spec["obs_dim"] != self.obs_dim + extra:
+        beams = int(config.world.scan_beams)
+        fits = {observation_dim(K) + extra: 0, observation_dim(K, beams) + extra: beams}
+        if self.spec["obs_dim"] not in fits:
             raise ValueError(f"the actor takes observations of length {self.spec['obs_dim']}, but K = {K} gives "
-                             f"{self.obs_dim + extra}; use the config it was trained with")
+                             f"{observation_dim(K) + extra} (or {observation_dim(K, beams) + extra} with a "
+                             f"{beams}-beam scan); use the config it was trained with")
+        self.scan_beams = fits[self.spec["obs_dim"]]
+        """Range-scan beams the actor reads (0: an obstacle-free dataset; `WorldConfig.scan_beams` on a map)."""
+        self.obs_dim = observation_dim(K, self.scan_beams)
+        """Length of the robot observations `act` takes (6 + 5K, plus the scan on a map)."""
         self.cost = mpc_cost(cost)
         """The MPC's safety cost (`MPCCost`)."""
         self.mpc = SamplingMPC(config.mpc, config.robot, config.world.dt, cost=self.cost)
@@ -253,17 +258,21 @@ class HiCrowdPolicy:
             self._count[ids] = 0
 
     def follow_points(self, obs: np.ndarray) -> np.ndarray:
-        """The actor's deterministic follow points for robot observations `obs` (B, 6 + 5K): (B, 2) m, robot
+        """The actor's deterministic follow points for robot observations `obs` (B, `obs_dim`): (B, 2) m, robot
         frame. With the "plan" prior the planner's point is appended first (`with_plan`), as in training."""
         if self.planner is not None:
             obs = with_plan(obs, self.planner, float(self.spec["bound"]))
         return actor_follow_points(self.actor, self.spec, obs)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """Controls (B, 2) (v m/s, ω rad/s) for observations `obs` (B, 6 + 5K)."""
+        """Controls (B, 2) (v m/s, ω rad/s) for observations `obs` (B, 6 + 5K, + S scan beams on a map: the MPC
+        and the plan prior then treat the scan's hits as static obstacles)."""
         obs = np.asarray(obs, np.float32)
         if obs.ndim != 2 or obs.shape[1] != self.obs_dim:
-            raise ValueError(f"obs must have shape (B, {self.obs_dim}), got {obs.shape}")
+            where = ("a map dataset (with a range scan)" if self.scan_beams else
+                     "an obstacle-free dataset (no range scan)")
+            raise ValueError(f"obs must have shape (B, {self.obs_dim}), got {obs.shape}: this actor was trained on "
+                             f"{where}")
         B = obs.shape[0]
         self._ensure(B)
         new = np.flatnonzero(self._count % self.period == 0)

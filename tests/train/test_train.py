@@ -444,6 +444,40 @@ def test_cli_train_with_the_plan_prior(tmp_path):
     assert a.shape == (3, 2) and np.all(np.isfinite(a))
 
 
+def test_hicrowd_trains_and_deploys_on_a_map(tmp_path):
+    """On a map the actor reads the range scan: a run on doorway trains on observations with the scan, and the loaded
+    policy drives the world as its decision env did, from the world's own observations; obstacle-free observations
+    are refused with what the actor was trained on."""
+    from crowdzoo.cli import main
+    from crowdzoo.control.planner import PlannerConfig
+    from crowdzoo.core.observation import observation_dim
+    from crowdzoo.envs.options import EnvOptions
+    from crowdzoo.policies.hicrowd import actor_follow_points
+
+    out = tmp_path / "door"
+    assert main(["train", "hicrowd", "--dataset", "doorway", "--transitions", "48", "--num-envs", "2",
+                 "--eval-episodes", "2", "--quiet", "--setting", "offline", "--out", str(out)]) == 0
+    pol = HiCrowdPolicy(checkpoint=out / "policy.pt")
+    K, beams = DEFAULT.world.max_humans_observed, DEFAULT.world.scan_beams
+    assert pol.scan_beams == beams and pol.obs_dim == observation_dim(K, beams)
+    assert pol.spec["obs_dim"] == pol.obs_dim + 2
+
+    env = make_hicrowd_env(1, setting="offline", dataset="doorway", split="val", planner=PlannerConfig(),
+                           cost=pol.cost)
+    o, _ = env.reset(options={"episodes": [3]})
+    for _ in range(3):
+        o, *_ = env.step(actor_follow_points(pol.actor, pol.spec, o))
+    opts = EnvOptions(dataset="doorway", human_policy="replay", split="val")
+    world = opts.make_world(1)
+    world.reset([opts.episode_set()[3]])
+    pol.reset()
+    for _ in range(3 * DEFAULT.mpc.steps_per_decision):
+        world.step(pol.act(world.observe()[0]))
+    np.testing.assert_array_equal(world.robot_pose, env.world.robot_pose)
+    with pytest.raises(ValueError, match="trained on a map dataset"):
+        pol.act(np.zeros((1, observation_dim(K)), np.float32))
+
+
 # ------------------------------------------------------------------------------------------------ checkpoints
 def test_checkpoint_errors_name_the_file(tmp_path):
     state = {"w": torch.arange(6.0).reshape(2, 3)}
