@@ -3,8 +3,9 @@
 The selection protocol of `docs/results.md`: constants, cost presets, checkpoints and recipes are compared here, on
 val; the test set is evaluated once, for the shipped methods. Candidates:
 
-* every HiCrowd checkpoint under ``policies/hicrowd/`` (and ``ablations/``) on its own dataset and setting;
-* the six MPC presets (where the MPC aims × its cost) on every dataset and setting.
+* every HiCrowd checkpoint under ``policies/hicrowd/`` (and ``ablations/``) on its own dataset and setting, the map
+  scenarios included;
+* the six MPC presets (where the MPC aims × its cost) on every obstacle-free dataset and setting.
 
 Usage::
 
@@ -25,6 +26,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "docs" / "results" / "val"
 SETTINGS = [(d, s) for d in ("synthetic", "eth_ucy") for s in ("online", "offline")]
+MAP_SETTINGS = [(d, s) for d in ("corridor", "doorway", "junction", "room") for s in ("online", "offline")]
+"""The map scenarios' settings, where only trained checkpoints are candidates (their seeds)."""
 MPC_PRESETS = ("mpc", "mpc-nearest", "mpc-carrot", "mpc-margin", "mpc-lookahead", "mpc-plan")
 
 
@@ -37,7 +40,7 @@ def candidates() -> list[tuple[str, list[str]]]:
                         ["--policy", name, "--dataset", dataset, "--setting", setting]))
     for path in sorted((REPO / "policies" / "hicrowd").rglob("*.pt")):
         stem = path.stem
-        for dataset, setting in SETTINGS:
+        for dataset, setting in SETTINGS + MAP_SETTINGS:
             prefix = f"{dataset}_{setting}"
             if stem == prefix or stem.startswith(prefix + "_"):
                 # the recommended file is "hicrowd"; an ablation is named by its options

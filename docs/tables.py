@@ -425,7 +425,7 @@ def seed_rows(rows: list[Row], dataset: str, setting: str) -> dict[int, Row]:
 def seeds_summary(test_rows: list[Row]) -> str:
     """One sentence: the recommended recipe's test SR over its seeds in every setting that has them."""
     parts = []
-    for d, s in SETTINGS:
+    for d, s in SETTINGS + MAP_SETTINGS:
         seeds = seed_rows(test_rows, d, s)
         if seeds:
             sr = [r.metrics["SR"] for r in seeds.values()]
@@ -441,7 +441,7 @@ def seeds_block(test_rows: list[Row], val_rows: list[Row]) -> str:
     """The recommended recipe's seeds side by side: val (where the shipped one was chosen) and test."""
     lines = ["| setting | seed | val SR | val NT | test SR | test NT | test FF |", "|---|---:|---:|---:|---:|---:|---:|"]
     found = False
-    for d, s in SETTINGS:
+    for d, s in SETTINGS + MAP_SETTINGS:
         test, val = seed_rows(test_rows, d, s), seed_rows(val_rows, d, s)
         for k, r in test.items():
             found = True
