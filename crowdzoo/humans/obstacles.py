@@ -3,7 +3,9 @@
 Reference: J. van den Berg, S. J. Guy, M. Lin, D. Manocha, "Reciprocal n-body collision avoidance", Robotics
 Research (ISRR 2009), Springer Tracts in Advanced Robotics 70, 2011, pp. 3-19 (Sec. 4, "Static obstacles"); and
 the RVO2 library 2.0 (UNC; Apache-2.0): ``RVOSimulator::addObstacle`` and ``KdTree::buildObstacleTree``, which
-this module reproduces in float64.
+this module reproduces in float64, or (``precision="float32"``, for `crowdzoo.humans.orca.orca_step`'s float32
+path) in float32 like the stock library: the vertices rounded to float32 once, and the directions, convexity,
+``leftOf`` tests, split points and the query's edge vectors computed with float32 operations in RVO2's order.
 
 A map is a sequence of polygons, each an (M, 2) array of vertices in m, given in RVO2's ``addObstacle`` order:
 a polygon of three or more vertices lists them **counterclockwise** and is solid inside; two vertices are a wall
@@ -32,17 +34,21 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
 
 from crowdzoo.core.geometry import as_polygons
 
-__all__ = ["RVO_EPSILON", "ObstacleArrays", "build_obstacles", "pack_obstacles"]
+__all__ = ["PRECISIONS", "RVO_EPSILON", "ObstacleArrays", "build_obstacles", "pack_obstacles"]
 
 RVO_EPSILON = 1e-5
 """RVO2's tolerance (``RVO_EPSILON``): below it two constraint lines count as parallel in the LPs, an edge counts
-as on one side of a k-d tree split line, and an obstacle's velocity obstacle as already covered."""
+as on one side of a k-d tree split line, and an obstacle's velocity obstacle as already covered. (The float32
+paths use it rounded to float32, as stock RVO2's ``0.00001f``.)"""
+
+PRECISIONS = ("float64", "float32")
+"""The values of ``precision`` (here and in `crowdzoo.humans.orca.orca_step`)."""
 
 
 class ObstacleArrays(NamedTuple):
@@ -52,7 +58,8 @@ class ObstacleArrays(NamedTuple):
     """
 
     point: np.ndarray
-    """Vertices after edge splitting. Shape: (B, V, 2), m, float64."""
+    """Vertices after edge splitting. Shape: (B, V, 2), m, float64 (float32 when built with that precision, as
+    are ``direction`` and ``node_edge``)."""
     direction: np.ndarray
     """Unit direction of the edge from each vertex to its ``next``. Shape: (B, V, 2), float64."""
     next: np.ndarray
@@ -70,7 +77,8 @@ class ObstacleArrays(NamedTuple):
     node_edge: np.ndarray
     """Each node's edge as (ax, ay, ex, ey, ex*ex + ey*ey): its first vertex, the vector to the next one and its
     squared length, in RVO2's arithmetic, then its subtree's bounding box (x_min, y_min, x_max, y_max), widened by
-    1e-9 (1 + max |coordinate|); read per node by the tree query. Shape: (B, V, 9), m and m^2."""
+    1e-9 (float32: 1e-5) times (1 + max |coordinate|); read per node by the tree query. Shape: (B, V, 9), m and
+    m^2."""
     count: np.ndarray
     """Vertices (= edges = tree nodes) per environment, 0 for no obstacles. Shape: (B,), int64."""
 
@@ -100,19 +108,36 @@ def _left_of(ax, ay, bx, by, cx, cy):
     return (ax - cx) * (by - ay) - (ay - cy) * (bx - ax)
 
 
-def build_obstacles(obstacles) -> ObstacleArrays:
-    """RVO2's ``addObstacle`` (each polygon in order) then ``processObstacles`` for one map, in float64.
+def _dtype(precision) -> type:
+    """The numpy scalar type of one of `PRECISIONS`; a one-line ValueError for anything else."""
+    if isinstance(precision, str) and precision in PRECISIONS:
+        return np.float64 if precision == "float64" else np.float32
+    raise ValueError(f"precision must be one of {', '.join(map(repr, PRECISIONS))}, got {precision!r}")
+
+
+def build_obstacles(obstacles, precision: Literal["float64", "float32"] = "float64") -> ObstacleArrays:
+    """RVO2's ``addObstacle`` (each polygon in order) then ``processObstacles`` for one map.
 
     Args:
         obstacles: Polygons, a sequence of (M, 2) vertex arrays in m (see the module docstring); validated by
             `crowdzoo.core.geometry.as_polygons` (finite vertices, at least 2, no repeated consecutive vertex,
             simple and counterclockwise when 3 or more). An empty sequence is a map without obstacles.
+        precision: ``"float64"``, or ``"float32"`` for `crowdzoo.humans.orca.orca_step`'s float32 path: the
+            vertices are rounded to float32 (where two consecutive ones must still differ) and everything is
+            computed as stock RVO2 does, in float32, which can move split points and even the tree.
 
     Returns:
         The structure for one environment (leading dimension 1), shared by a whole batch when passed to
-        `crowdzoo.humans.orca.orca_step`.
+        `crowdzoo.humans.orca.orca_step` (with the same precision); its float arrays have that dtype.
     """
+    dtype = _dtype(precision)
     polys = _polygons(obstacles)
+    # Scalars are Python floats (float64), or numpy float32 scalars, whose operations are float32 ones (np.sqrt of
+    # a float32 is correctly rounded, like std::sqrt of a float); the arrays take the same dtype.
+    num = float if dtype is np.float64 else np.float32
+    sqrt = math.sqrt if dtype is np.float64 else np.sqrt
+    one = num(1.0)
+    eps = num(RVO_EPSILON)
     px: list[float] = []
     py: list[float] = []
     dx: list[float] = []
@@ -120,14 +145,20 @@ def build_obstacles(obstacles) -> ObstacleArrays:
     nxt: list[int] = []
     prv: list[int] = []
     convex: list[bool] = []
-    for v in polys:  # RVOSimulator::addObstacle
+    for k, v in enumerate(polys):  # RVOSimulator::addObstacle
         m = v.shape[0]
         base = len(px)
+        if dtype is np.float32:
+            v = v.astype(np.float32)
+            same = np.all(v == np.roll(v, -1, axis=0), axis=1)
+            if same.any():
+                i = int(np.argmax(same))
+                raise ValueError(f"obstacle {k}: vertices {i} and {(i + 1) % m} repeat in float32; move them apart")
         for i in range(m):
-            x0, y0 = float(v[i, 0]), float(v[i, 1])
-            x1, y1 = float(v[(i + 1) % m, 0]), float(v[(i + 1) % m, 1])
+            x0, y0 = num(v[i, 0]), num(v[i, 1])
+            x1, y1 = num(v[(i + 1) % m, 0]), num(v[(i + 1) % m, 1])
             ex, ey = x1 - x0, y1 - y0
-            inv = 1.0 / math.sqrt(ex * ex + ey * ey)  # normalize(v) = v / abs(v), as v * (1 / abs(v))
+            inv = one / sqrt(ex * ex + ey * ey)  # normalize(v) = v / abs(v), as v * (1 / abs(v))
             px.append(x0)
             py.append(y0)
             dx.append(ex * inv)
@@ -137,8 +168,8 @@ def build_obstacles(obstacles) -> ObstacleArrays:
             if m == 2:
                 convex.append(True)
             else:
-                xp, yp = float(v[i - 1, 0]), float(v[i - 1, 1])
-                convex.append(_left_of(xp, yp, x0, y0, x1, y1) >= 0.0)
+                xp, yp = num(v[i - 1, 0]), num(v[i - 1, 1])
+                convex.append(bool(_left_of(xp, yp, x0, y0, x1, y1) >= 0.0))
     node_obst: list[int] = []
     node_left: list[int] = []
     node_right: list[int] = []
@@ -158,13 +189,13 @@ def build_obstacles(obstacles) -> ObstacleArrays:
         n = len(edges)
         e = np.array(edges, dtype=np.int64)
         n2 = np.array([nxt[k] for k in edges], dtype=np.int64)
-        ax, ay = np.array(px)[e], np.array(py)[e]
-        bx, by = np.array(px)[n2], np.array(py)[n2]
+        ax, ay = np.array(px, dtype)[e], np.array(py, dtype)[e]
+        bx, by = np.array(px, dtype)[n2], np.array(py, dtype)[n2]
         # l1[i, j], l2[i, j]: edge j's two ends relative to edge i's line (RVO2's j1LeftOfI, j2LeftOfI).
         l1 = _left_of(ax[:, None], ay[:, None], bx[:, None], by[:, None], ax[None, :], ay[None, :])
         l2 = _left_of(ax[:, None], ay[:, None], bx[:, None], by[:, None], bx[None, :], by[None, :])
-        on_left = (l1 >= -RVO_EPSILON) & (l2 >= -RVO_EPSILON)
-        on_right = ~on_left & (l1 <= RVO_EPSILON) & (l2 <= RVO_EPSILON)
+        on_left = (l1 >= -eps) & (l2 >= -eps)
+        on_right = ~on_left & (l1 <= eps) & (l2 <= eps)
         off_diag = ~np.eye(n, dtype=bool)
         left_size = ((~on_right) & off_diag).sum(axis=1)
         right_size = ((~on_left) & off_diag).sum(axis=1)
@@ -212,7 +243,7 @@ def build_obstacles(obstacles) -> ObstacleArrays:
         stack.append((right_edges, node, False))
         stack.append((left_edges, node, True))
     v_count = len(px)
-    node_edge = np.zeros((v_count, 9))
+    node_edge = np.zeros((v_count, 9), dtype)
     for t_, o in enumerate(node_obst):
         ex, ey = px[nxt[o]] - px[o], py[nxt[o]] - py[o]
         node_edge[t_, :5] = (px[o], py[o], ex, ey, ex * ex + ey * ey)
@@ -226,12 +257,12 @@ def build_obstacles(obstacles) -> ObstacleArrays:
                 node_edge[t_, 5:7] = np.minimum(node_edge[t_, 5:7], node_edge[c, 5:7])
                 node_edge[t_, 7:9] = np.maximum(node_edge[t_, 7:9], node_edge[c, 7:9])
     if v_count:
-        slack = 1e-9 * (1.0 + float(np.abs(node_edge[:, 5:9]).max()))
+        slack = (1e-9 if dtype is np.float64 else 1e-5) * (1.0 + float(np.abs(node_edge[:, 5:9]).max()))
         node_edge[:, 5:7] -= slack
         node_edge[:, 7:9] += slack
     return ObstacleArrays(
-        point=np.stack([np.array(px, np.float64), np.array(py, np.float64)], axis=1).reshape(1, v_count, 2),
-        direction=np.stack([np.array(dx, np.float64), np.array(dy, np.float64)], axis=1).reshape(1, v_count, 2),
+        point=np.stack([np.array(px, dtype), np.array(py, dtype)], axis=1).reshape(1, v_count, 2),
+        direction=np.stack([np.array(dx, dtype), np.array(dy, dtype)], axis=1).reshape(1, v_count, 2),
         next=np.array(nxt, np.int64).reshape(1, v_count),
         prev=np.array(prv, np.int64).reshape(1, v_count),
         convex=np.array(convex, np.bool_).reshape(1, v_count),
@@ -243,17 +274,20 @@ def build_obstacles(obstacles) -> ObstacleArrays:
     )
 
 
-def pack_obstacles(maps) -> ObstacleArrays:
+def pack_obstacles(maps, precision: Literal["float64", "float32"] = "float64") -> ObstacleArrays:
     """One padded structure for a batch of environments with different maps.
 
     Args:
         maps: One entry per environment: a sequence of polygons (as for :func:`build_obstacles`), an
-            :class:`ObstacleArrays` of one environment, or ``None`` / ``[]`` for no obstacles.
+            :class:`ObstacleArrays` of one environment (built with ``precision``), or ``None`` / ``[]`` for no
+            obstacles.
+        precision: ``"float64"`` or ``"float32"``, as for :func:`build_obstacles`.
 
     Returns:
         :class:`ObstacleArrays` with B = len(maps), padded to the largest vertex count (at least 1); pass it as
         ``obstacles`` to `crowdzoo.humans.orca.orca_step` with positions of leading shape (B,).
     """
+    dtype = _dtype(precision)
     built = []
     for b, m in enumerate(maps):
         if m is None:
@@ -261,23 +295,25 @@ def pack_obstacles(maps) -> ObstacleArrays:
         if isinstance(m, ObstacleArrays):
             if m.num_envs != 1:
                 raise ValueError(f"maps[{b}] must be the obstacles of one environment, got {m.num_envs}")
+            if m.point.dtype != dtype:
+                raise ValueError(f"maps[{b}] was built in {m.point.dtype}, not for precision={precision!r}")
             built.append(m)
             continue
         try:
-            built.append(build_obstacles(m))
+            built.append(build_obstacles(m, precision))
         except ValueError as exc:
             raise ValueError(f"maps[{b}]: {exc}") from None
     n_env = len(built)
     v = max([int(m.count[0]) for m in built] + [1])
-    point = np.zeros((n_env, v, 2))
-    direction = np.zeros((n_env, v, 2))
+    point = np.zeros((n_env, v, 2), dtype)
+    direction = np.zeros((n_env, v, 2), dtype)
     nxt = np.zeros((n_env, v), np.int64)
     prv = np.zeros((n_env, v), np.int64)
     convex = np.zeros((n_env, v), np.bool_)
     node_obst = np.zeros((n_env, v), np.int64)
     node_left = np.full((n_env, v), -1, np.int64)
     node_right = np.full((n_env, v), -1, np.int64)
-    node_edge = np.ones((n_env, v, 9))
+    node_edge = np.ones((n_env, v, 9), dtype)
     count = np.zeros(n_env, np.int64)
     for b, m in enumerate(built):
         c = int(m.count[0])

@@ -3,7 +3,8 @@
 Reference: J. van den Berg, S. J. Guy, M. Lin, D. Manocha, "Reciprocal n-body collision avoidance",
 Robotics Research (ISRR 2009), Springer Tracts in Advanced Robotics 70, 2011, pp. 3-19; and its reference
 implementation, the RVO2 library 2.0 (van den Berg, Guy, Snape, Lin, Manocha, UNC; Apache-2.0), whose
-`RVOSimulator::doStep`, with static obstacles or without, this module reproduces step for step, in float64.
+`RVOSimulator::doStep`, with static obstacles or without, this module reproduces step for step, in float64 or
+(``precision="float32"``) in the stock library's own float32 arithmetic.
 
 The algorithm (one call of :func:`orca_step` is one RVO2 ``doStep`` without the position update):
 
@@ -13,7 +14,8 @@ The algorithm (one call of :func:`orca_step` is one RVO2 ``doStep`` without the 
    of cells around the agent's cell and stopped as soon as no unvisited cell can hold a closer agent. The set
    and order are the same as RVO2's, except among neighbours at *exactly* equal squared distance: crowdzoo
    puts the lower agent index first (and keeps it when only one fits), RVO2 keeps the one its kd-tree visits
-   first. This only shows in perfectly symmetric scenes.
+   first. This only shows in perfectly symmetric scenes, and rarely in float32, whose squared distances coincide
+   more often (one agent-step of 4,800 in RVO2's bottleneck run).
 2. **ORCA half-planes** (paper Sec. 4, Eq. 6), one per neighbour, in neighbour order, from the *current*
    velocities. With relative position ``p = p_j - p_i``, relative velocity ``v = v_i - v_j``, combined
    radius ``R = r_i + r_j`` and ``w = v - p / tau``: if the agents do not overlap (``|p|^2 > R^2``), ``v``
@@ -31,11 +33,17 @@ The algorithm (one call of :func:`orca_step` is one RVO2 ``doStep`` without the 
 
 The caller then integrates ``p += v_new * dt`` for all agents together, like RVO2's ``Agent::update``.
 
-**Conformance** (``tests/test_orca.py``, against trajectories recorded from RVO2): one step from a recorded
+**Conformance** (``tests/humans/test_orca.py``, against trajectories recorded from RVO2): one step from a recorded
 state lands within 3e-6 m of the stock float32 library's next state, and within 2e-18 m (mostly bit for bit) of
 a float64 build of RVO2's; whole 60-120 step runs follow the float64 build to 5e-9 m. With obstacles
-(``tests/test_orca_obstacles.py``): one step from every recorded state of the float64 build is bit for bit its
-next velocity; against stock float32 RVO2 and fresh ``pyrvo`` maps, see that file for the measured differences.
+(``tests/humans/test_orca_obstacles.py``): one step from every recorded state of the float64 build is bit for bit
+its next velocity; against stock float32 RVO2 the float64 answers differ by float32's rounding (99.9th percentile
+of |dv| up to 3.7e-5 m/s, see that file). With ``precision="float32"``, one step from every recorded state of the
+stock float32 library (8 scenes, 39,240 agent-steps, with obstacles or without) is bit for bit its next velocity
+but for 31 agent-steps (|dv| <= 6e-8 m/s) where two neighbours sit at exactly equal float32 squared distance and
+RVO2's kd-tree takes them in the other order (see 1. above); run closed-loop (with RVO2's float32 ``p += v * dt``),
+six of the eight recorded runs are bit for bit from start to end; fresh ``pyrvo`` crowds and maps are bit for bit,
+the processed obstacles (split vertices included) too.
 
 **Static obstacles** (paper Sec. 4; ``obstacles=`` of :func:`orca_step`). A map of counterclockwise polygons and
 two-vertex wall segments is processed once, as RVO2's ``processObstacles`` does, into its obstacle list and k-d tree
@@ -54,12 +62,20 @@ returned for it. The pedestrians see the robot with its current velocity and tak
 avoiding it, as if it were a reciprocating agent; this is how CrowdNav's ORCA humans treat the robot.
 The robot's preferred velocity and max speed then only shape its own (discarded) answer.
 
-**Numerics.** Everything is float64 with IEEE semantics (numba ``fastmath=False``), in RVO2's order of
+**Numerics.** Everything is IEEE arithmetic (numba ``fastmath=False``: no FMA, no reassociation) in RVO2's order of
 operations, so results are reproducible bit for bit on one machine and a batch of environments gives exactly
-the answers of separate calls. One deliberate difference from RVO2: when two overlapping agents have a relative
+the answers of separate calls. By default it is float64. ``precision="float32"`` runs the same kernels compiled for
+float32 inputs (numba compiles one specialization per argument type; every literal goes through `_lit` and every
+scratch array takes the input's dtype), which is what stock RVO2 computes from its float sources: float32
+operations (SSE scalar, no FMA), ``std::sqrt`` of a float, ``RVO_EPSILON`` as ``1e-5f``, on inputs rounded to
+float32 once. Why: an ill-conditioned LP amplifies float32's rounding to ~3e-4 m/s, so only float32 arithmetic gives
+the stock library's (and ``pyrvo``'s) answer there. Only the neighbour grid's geometry stays float64 (it chooses
+which agents are looked at, never the result); float32 squared distances make exact neighbour ties more frequent
+than in float64. One deliberate difference from RVO2: when two overlapping agents have a relative
 velocity of exactly ``(p_j - p_i) / dt`` (e.g. two agents at the same point with the same velocity), RVO2
 divides by zero and returns NaN; crowdzoo pushes them apart along x (the lower index to -x) instead. And vectors
-shorter than 1e-150 are rescaled before normalising, where RVO2 would lose precision to underflow. An agent exactly
+shorter than 1e-150 are rescaled before normalising, where RVO2 would lose precision to underflow (float32: only
+those whose squared length underflows to 0, where RVO2 divides by zero). An agent exactly
 at the end of an edge's projection (``s == 1``) within its radius counts as touching the edge, as in RVO2's
 current sources; RVO2 2.0.1-2.0.2 (bundled by Python-RVO2) took a square root of a negative number there.
 """
@@ -68,11 +84,13 @@ from __future__ import annotations
 
 import math
 import numbers
+from typing import Literal
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
-from crowdzoo.humans.obstacles import RVO_EPSILON, ObstacleArrays, build_obstacles
+from crowdzoo.humans.obstacles import PRECISIONS, RVO_EPSILON, ObstacleArrays, build_obstacles
 
 __all__ = ["RVO_EPSILON", "orca_neighbors", "orca_step", "pref_velocity_towards"]
 
@@ -80,6 +98,47 @@ __all__ = ["RVO_EPSILON", "orca_neighbors", "orca_step", "pref_velocity_towards"
 _AGENTS_PER_CELL = 2.0  # target occupancy of a neighbour-grid cell; affects speed only, never the result
 _BRUTE_FORCE_MAX = 64  # crowds up to this size skip the grid (one cell); affects speed only
 _NO_ROW = np.empty((1, 0), dtype=np.float64)  # "no per-agent array": the scalar passed beside it applies
+_NO_ROW32 = np.empty((1, 0), dtype=np.float32)  # the same for precision="float32"
+
+
+# ----------------------------------------------------------------------------------------------------------
+# One source, two precisions. numba compiles each kernel once per argument type: float64 arrays and scalars give
+# the float64 kernels, float32 ones (precision="float32") the float32 kernels. In numba a float literal is a
+# float64 and promotes float32 arithmetic to float64 (``0.5 * x``), where RVO2's float sources write ``0.5f * x``;
+# so every literal that enters the arithmetic goes through `_lit`, and every scratch array takes the input's dtype.
+# ----------------------------------------------------------------------------------------------------------
+
+
+def _is_float32(ref):
+    """Whether the numba type ``ref`` (a scalar or an array) is float32."""
+    return (ref.dtype if isinstance(ref, types.Array) else ref) == types.float32
+
+
+def _lit(ref, value):
+    """The float literal ``value`` in the precision of ``ref`` (a float or a float array): ``np.float32(value)``
+    when ``ref`` is float32 (RVO2's ``0.5f``), else ``value`` itself. Compiled away (see the overload)."""
+    return value
+
+
+@overload(_lit, inline="always")
+def _lit_typed(ref, value):
+    if _is_float32(ref):
+        return lambda ref, value: np.float32(value)
+    return lambda ref, value: value
+
+
+def _pick(ref, value64, value32):
+    """``value64`` when ``ref`` is float64, else ``np.float32(value32)``: a constant of crowdzoo's own that
+    depends on the precision, never one of RVO2's: the slack of the neighbour grid's and the obstacle tree's
+    pruning (which only save time), sized for each precision's rounding, and `_unit`'s underflow threshold."""
+    return value64
+
+
+@overload(_pick, inline="always")
+def _pick_typed(ref, value64, value32):
+    if _is_float32(ref):
+        return lambda ref, value64, value32: np.float32(value32)
+    return lambda ref, value64, value32: value64
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -111,7 +170,7 @@ def _lp1(lines, line_no, radius, opt_x, opt_y, direction_opt, res_x, res_y):
         iy = lines[i, 3]
         denominator = dx * iy - dy * ix
         numerator = ix * (py - lines[i, 1]) - iy * (px - lines[i, 0])
-        if math.fabs(denominator) <= RVO_EPSILON:
+        if math.fabs(denominator) <= _lit(dx, RVO_EPSILON):
             # Lines line_no and i are (almost) parallel.
             if numerator < 0.0:
                 return False, res_x, res_y
@@ -151,7 +210,7 @@ def _lp2(lines, n_lines, radius, opt_x, opt_y, direction_opt):
         res_x = opt_x * radius
         res_y = opt_y * radius
     elif opt_x * opt_x + opt_y * opt_y > radius * radius:
-        inv = 1.0 / math.sqrt(opt_x * opt_x + opt_y * opt_y)
+        inv = _lit(opt_x, 1.0) / math.sqrt(opt_x * opt_x + opt_y * opt_y)
         res_x = opt_x * inv * radius
         res_y = opt_y * inv * radius
     else:
@@ -173,7 +232,7 @@ def _lp3(lines, n_lines, n_obst, begin_line, radius, res_x, res_y, proj):
     """Three-dimensional LP: minimise the largest violation of the agent lines ``begin_line..n_lines-1`` while
     the first ``n_obst`` lines (obstacles) stay hard constraints, starting from the LP2 result.
     ``proj`` is scratch space, >= n_lines rows."""
-    distance = 0.0
+    distance = _lit(res_x, 0.0)
     for i in range(begin_line, n_lines):
         pix = lines[i, 0]
         piy = lines[i, 1]
@@ -193,21 +252,21 @@ def _lp3(lines, n_lines, n_obst, begin_line, radius, res_x, res_y, proj):
                 djx = lines[j, 2]
                 djy = lines[j, 3]
                 determinant = dix * djy - diy * djx
-                if math.fabs(determinant) <= RVO_EPSILON:
+                if math.fabs(determinant) <= _lit(dix, RVO_EPSILON):
                     # Lines i and j are parallel.
                     if dix * djx + diy * djy > 0.0:
                         # Same direction.
                         continue
                     # Opposite directions.
-                    qx = 0.5 * (pix + pjx)
-                    qy = 0.5 * (piy + pjy)
+                    qx = _lit(pix, 0.5) * (pix + pjx)
+                    qy = _lit(pix, 0.5) * (piy + pjy)
                 else:
                     s = (djx * (piy - pjy) - djy * (pix - pjx)) / determinant
                     qx = pix + s * dix
                     qy = piy + s * diy
                 ex = djx - dix
                 ey = djy - diy
-                inv = 1.0 / math.sqrt(ex * ex + ey * ey)
+                inv = _lit(ex, 1.0) / math.sqrt(ex * ex + ey * ey)
                 proj[n_proj, 0] = qx
                 proj[n_proj, 1] = qy
                 proj[n_proj, 2] = ex * inv
@@ -234,7 +293,10 @@ def _build_grid(pos, present, has_mask, cell_of, cell_start, cell_agents, cell_x
     Returns (n_present, min_x, min_y, h, nx, ny, margin). Fills ``cell_of`` (N,): each agent's cell (-1 if
     absent); ``cell_start`` (nx*ny+1,): where each cell's agents begin in ``cell_agents`` (N,), which lists the
     present agents sorted by cell (row-major), ascending index within a cell; ``cell_xy`` (N, 2): their
-    positions in that order. ``cell_start`` must have room for ``_max_cells(N) + 1`` entries.
+    positions in that order (in pos's dtype). ``cell_start`` must have room for ``_max_cells(N) + 1`` entries.
+    The grid's geometry (bounds, cell side, margin) is float64 in either precision: it only decides which agents
+    are looked at, never the result, and ``margin`` is far above the rounding of pos's dtype (float32 squared
+    distances are off by up to ~2e-7 relative, hence the wider margin there).
     """
     n = pos.shape[0]
     n_present = 0
@@ -306,7 +368,8 @@ def _build_grid(pos, present, has_mask, cell_of, cell_start, cell_agents, cell_x
         cell_start[c] = cell_start[c - 1]
     cell_start[0] = 0
     # Slack that widens every cell when bounding distances, far above any rounding of the binning.
-    margin = 1e-7 * (abs(min_x) + abs(min_y) + width + height + (0.0 if h == math.inf else h)) + 1e-300
+    extent = abs(min_x) + abs(min_y) + width + height + (0.0 if h == math.inf else h)
+    margin = _pick(pos, 1e-7, 1e-5) * extent + 1e-300
     return n_present, min_x, min_y, h, nx, ny, margin
 
 
@@ -443,16 +506,19 @@ def _query(pos, i, cell_of, cell_start, cell_agents, cell_xy, min_x, min_y, h, i
 
 @njit(cache=True, fastmath=False, inline="always")
 def _unit(x, y, length_sq):
-    """(x, y) / |(x, y)| and |(x, y)|, given length_sq = x*x + y*y, in RVO2's arithmetic. Vectors so short that
-    their squared length loses precision to underflow (|v| < 1e-150, where RVO2's normalisation is off by up to
-    1e-6) are rescaled first; the zero vector gives (0, 0, 0)."""
-    if length_sq >= 1e-300:
+    """(x, y) / |(x, y)| and |(x, y)|, given length_sq = x*x + y*y, in RVO2's arithmetic. In float64, vectors so
+    short that their squared length loses precision to underflow (|v| < 1e-150, where RVO2's normalisation is off
+    by up to 1e-6) are rescaled first; in float32 only those whose squared length underflows to 0, where RVO2
+    divides by zero (any float32 length_sq > 0 is >= the smallest subnormal, 1.4e-45). The zero vector gives
+    (0, 0, 0)."""
+    if length_sq >= _pick(length_sq, 1e-300, 1e-45):
         length = math.sqrt(length_sq)
-        inv = 1.0 / length
+        inv = _lit(length, 1.0) / length
         return x * inv, y * inv, length
     m = max(abs(x), abs(y))
     if m == 0.0:
-        return 0.0, 0.0, 0.0
+        zero = _lit(x, 0.0)
+        return zero, zero, zero
     xs = x / m
     ys = y / m
     ls = math.sqrt(xs * xs + ys * ys)
@@ -509,9 +575,10 @@ def _obstacle_neighbors(o_point, o_next, node_obst, node_left, node_right, node_
     stack_node[0] = 0
     stack_seen[0] = False  # False: the node's first visit; True: its agentLeftOfLine is in stack_val
     # RVO2 tests agentLeftOfLine**2 / |edge|**2 < rangeSq; the division is done only where the product form is
-    # within 1e-9 (relative) of the threshold, far beyond any rounding, so the outcome is the same.
-    lo_factor = 1.0 - 1e-9
-    hi_factor = 1.0 + 1e-9
+    # within 1e-9 (float32: 1e-5) relative of the threshold, far beyond any rounding, so the outcome is the same.
+    slack = _pick(px, 1e-9, 1e-5)
+    lo_factor = _lit(px, 1.0) - slack
+    hi_factor = _lit(px, 1.0) + slack
     while sp >= 0:
         node = stack_node[sp]
         if node < 0:
@@ -528,12 +595,12 @@ def _obstacle_neighbors(o_point, o_next, node_obst, node_left, node_right, node_
             if bx < 0.0:
                 bx = px - node_edge[node, 7]
                 if bx < 0.0:
-                    bx = 0.0
+                    bx = _lit(px, 0.0)
             by = node_edge[node, 6] - py
             if by < 0.0:
                 by = py - node_edge[node, 8]
                 if by < 0.0:
-                    by = 0.0
+                    by = _lit(px, 0.0)
             if bx * bx + by * by > range_sq * hi_factor:
                 sp -= 1
                 continue
@@ -603,8 +670,8 @@ def _obstacle_lines(o_point, o_dir, o_next, o_prev, o_convex, nb_idx, n_nb, px, 
             ay = inv_tho * rp1y - lpy
             bx = inv_tho * rp2x - lpx
             by = inv_tho * rp2y - lpy
-            if (ax * ldy - ay * ldx) - inv_tho * r >= -RVO_EPSILON and (
-                    bx * ldy - by * ldx) - inv_tho * r >= -RVO_EPSILON:
+            if (ax * ldy - ay * ldx) - inv_tho * r >= -_lit(r, RVO_EPSILON) and (
+                    bx * ldy - by * ldx) - inv_tho * r >= -_lit(r, RVO_EPSILON):
                 covered = True
                 break
         if covered:
@@ -640,7 +707,7 @@ def _obstacle_lines(o_point, o_dir, o_next, o_prev, o_convex, nb_idx, n_nb, px, 
                 continue
             o2 = o1
             leg1 = math.sqrt(dist_sq1 - radius_sq)
-            inv = 1.0 / dist_sq1
+            inv = _lit(r, 1.0) / dist_sq1
             llx = (rp1x * leg1 - rp1y * r) * inv
             lly = (rp1x * r + rp1y * leg1) * inv
             rlx = (rp1x * leg1 + rp1y * r) * inv
@@ -650,7 +717,7 @@ def _obstacle_lines(o_point, o_dir, o_next, o_prev, o_convex, nb_idx, n_nb, px, 
                 continue
             o1 = o2
             leg2 = math.sqrt(dist_sq2 - radius_sq)
-            inv = 1.0 / dist_sq2
+            inv = _lit(r, 1.0) / dist_sq2
             llx = (rp2x * leg2 - rp2y * r) * inv
             lly = (rp2x * r + rp2y * leg2) * inv
             rlx = (rp2x * leg2 + rp2y * r) * inv
@@ -658,7 +725,7 @@ def _obstacle_lines(o_point, o_dir, o_next, o_prev, o_convex, nb_idx, n_nb, px, 
         else:
             if o_convex[o1]:
                 leg1 = math.sqrt(dist_sq1 - radius_sq)
-                inv = 1.0 / dist_sq1
+                inv = _lit(r, 1.0) / dist_sq1
                 llx = (rp1x * leg1 - rp1y * r) * inv
                 lly = (rp1x * r + rp1y * leg1) * inv
             else:
@@ -666,7 +733,7 @@ def _obstacle_lines(o_point, o_dir, o_next, o_prev, o_convex, nb_idx, n_nb, px, 
                 lly = -o_dir[o1, 1]
             if o_convex[o2]:
                 leg2 = math.sqrt(dist_sq2 - radius_sq)
-                inv = 1.0 / dist_sq2
+                inv = _lit(r, 1.0) / dist_sq2
                 rlx = (rp2x * leg2 + rp2y * r) * inv
                 rly = (-rp2x * r + rp2y * leg2) * inv
             else:
@@ -697,7 +764,7 @@ def _obstacle_lines(o_point, o_dir, o_next, o_prev, o_convex, nb_idx, n_nb, px, 
         same = o1 == o2
         wlx = vx - lcx
         wly = vy - lcy
-        t = 0.5 if same else (wlx * cvx + wly * cvy) / (cvx * cvx + cvy * cvy)
+        t = _lit(r, 0.5) if same else (wlx * cvx + wly * cvy) / (cvx * cvx + cvy * cvy)
         t_left = wlx * llx + wly * lly
         wrx = vx - rcx
         wry = vy - rcy
@@ -714,19 +781,19 @@ def _obstacle_lines(o_point, o_dir, o_next, o_prev, o_convex, nb_idx, n_nb, px, 
             continue
         # Project on the left leg, the right leg or the cut-off line, whichever is closest to the velocity.
         if t < 0.0 or t > 1.0 or same:
-            dsq_cutoff = math.inf
+            dsq_cutoff = _lit(r, math.inf)
         else:
             qx = vx - (lcx + t * cvx)
             qy = vy - (lcy + t * cvy)
             dsq_cutoff = qx * qx + qy * qy
         if t_left < 0.0:
-            dsq_left = math.inf
+            dsq_left = _lit(r, math.inf)
         else:
             qx = vx - (lcx + t_left * llx)
             qy = vy - (lcy + t_left * lly)
             dsq_left = qx * qx + qy * qy
         if t_right < 0.0:
-            dsq_right = math.inf
+            dsq_right = _lit(r, math.inf)
         else:
             qx = vx - (rcx + t_right * rlx)
             qy = vy - (rcy + t_right * rly)
@@ -762,15 +829,16 @@ def _orca_env(pos, vel, pref, radius, radius_val, max_speed, speed_val, present,
     radius_val and speed_val; present (N,) (read only if has_mask). The map: one environment's rows of an
     ObstacleArrays (o_point (V, 2), ...) with ``n_vert`` vertices (0: no obstacles, the arrays are not read), or
     None for every map and obstacle-scratch argument (numba then compiles this function without obstacles).
-    lines/proj: >= n_vert + k_max rows; ob_idx/ob_dsq/stack_*: >= n_vert + 1 entries."""
+    lines/proj: >= n_vert + k_max rows; ob_idx/ob_dsq/stack_*: >= n_vert + 1 entries. Every float argument, array
+    or scalar, is float64, or every one float32 (precision="float32": stock RVO2's float32 arithmetic)."""
     n = pos.shape[0]
     _neighbor_lists(pos, present, has_mask, range_sq, k_max, cell_of, cell_start, cell_agents, cell_xy, nb_idx,
                     nb_dsq, nb_count)
     per_agent_radius = radius.shape[0] != 0
     per_agent_speed = max_speed.shape[0] != 0
-    inv_time_horizon = 1.0 / time_horizon
-    inv_time_step = 1.0 / dt
-    inv_time_horizon_obst = 1.0 / time_horizon_obst
+    inv_time_horizon = _lit(time_horizon, 1.0) / time_horizon
+    inv_time_step = _lit(dt, 1.0) / dt
+    inv_time_horizon_obst = _lit(time_horizon_obst, 1.0) / time_horizon_obst
     for i in range(n):
         if has_mask and not present[i]:
             out[i, 0] = 0.0
@@ -817,7 +885,7 @@ def _orca_env(pos, vel, pref, radius, radius_val, max_speed, speed_val, present,
                 else:
                     # Project on the legs.
                     leg = math.sqrt(dist_sq - combined_radius_sq)
-                    inv = 1.0 / dist_sq
+                    inv = _lit(dist_sq, 1.0) / dist_sq
                     if rpx * wy - rpy * wx > 0.0:
                         # Left leg.
                         dirx = (rpx * leg - rpy * combined_radius) * inv
@@ -836,16 +904,16 @@ def _orca_env(pos, vel, pref, radius, radius_val, max_speed, speed_val, present,
                 uwx, uwy, w_length = _unit(wx, wy, wx * wx + wy * wy)
                 if w_length == 0.0:
                     # RVO2 divides by zero here; push the pair apart along x instead (antisymmetric in i, j).
-                    uwx = -1.0 if i < j else 1.0
-                    uwy = 0.0
+                    uwx = _lit(wx, -1.0) if i < j else _lit(wx, 1.0)
+                    uwy = _lit(wx, 0.0)
                 dirx = uwy
                 diry = -uwx
                 s = combined_radius * inv_time_step - w_length
                 ux = s * uwx
                 uy = s * uwy
             q = n_ol + k
-            lines[q, 0] = vx + 0.5 * ux
-            lines[q, 1] = vy + 0.5 * uy
+            lines[q, 0] = vx + _lit(vx, 0.5) * ux
+            lines[q, 1] = vy + _lit(vx, 0.5) * uy
             lines[q, 2] = dirx
             lines[q, 3] = diry
         n_lines = n_ol + n_nb
@@ -895,7 +963,8 @@ def _first_bad(pos, vel, pref, radius, max_speed, mask, has_mask):
 def _orca_batch(pos, vel, pref, radius, radius_val, max_speed, speed_val, mask, has_mask, dt, neighbor_dist,
                 max_neighbors, time_horizon, out):
     """All environments, each on its own: pos/vel/pref/out (B, N, 2); radius, max_speed (1 or B, N), or (1, 0)
-    to use the scalars radius_val, speed_val; mask (1 or B, N) (read only if has_mask).
+    to use the scalars radius_val, speed_val; mask (1 or B, N) (read only if has_mask). The float arrays and
+    scalars are all float64 or all float32 (see `_orca_env`); the scratch arrays follow pos's dtype.
 
     Validates every input first and returns its error code without computing anything if one is bad;
     returns 0 after filling ``out``.
@@ -922,20 +991,20 @@ def _orca_batch_unchecked(pos, vel, pref, radius, radius_val, max_speed, speed_v
     cell_of = np.empty(n, np.int64)
     cell_start = np.empty(_max_cells(n) + 1, np.int64)
     cell_agents = np.empty(n, np.int64)
-    cell_xy = np.empty((n, 2), np.float64)
+    cell_xy = np.empty((n, 2), pos.dtype)
     nb_idx = np.empty((n, max(k_max, 1)), np.int64)
-    nb_dsq = np.empty((n, max(k_max, 1)), np.float64)
+    nb_dsq = np.empty((n, max(k_max, 1)), pos.dtype)
     nb_count = np.empty(n, np.int64)
-    lines = np.empty((max(k_max, 1), 4), np.float64)
-    proj = np.empty((max(k_max, 1), 4), np.float64)
+    lines = np.empty((max(k_max, 1), 4), pos.dtype)
+    proj = np.empty((max(k_max, 1), 4), pos.dtype)
     for b in range(n_env):
         rb = b if radius.shape[0] != 1 else 0
         sb = b if max_speed.shape[0] != 1 else 0
         mb = b if mask.shape[0] != 1 else 0
         _orca_env(pos[b], vel[b], pref[b], radius[rb], radius_val, max_speed[sb], speed_val, mask[mb], has_mask,
                   dt, range_sq, k_max, time_horizon, out[b], cell_of, cell_start, cell_agents, cell_xy, nb_idx,
-                  nb_dsq, nb_count, lines, proj, None, None, None, None, None, None, None, None, None, 0, 1.0, None,
-                  None, None, None, None)
+                  nb_dsq, nb_count, lines, proj, None, None, None, None, None, None, None, None, None, 0,
+                  _lit(dt, 1.0), None, None, None, None, None)
 
 
 @njit(cache=True, fastmath=False)
@@ -956,16 +1025,16 @@ def _orca_batch_obst_unchecked(pos, vel, pref, radius, radius_val, max_speed, sp
     cell_of = np.empty(n, np.int64)
     cell_start = np.empty(_max_cells(n) + 1, np.int64)
     cell_agents = np.empty(n, np.int64)
-    cell_xy = np.empty((n, 2), np.float64)
+    cell_xy = np.empty((n, 2), pos.dtype)
     nb_idx = np.empty((n, max(k_max, 1)), np.int64)
-    nb_dsq = np.empty((n, max(k_max, 1)), np.float64)
+    nb_dsq = np.empty((n, max(k_max, 1)), pos.dtype)
     nb_count = np.empty(n, np.int64)
-    lines = np.empty((max(k_max + v_max, 1), 4), np.float64)
-    proj = np.empty((max(k_max + v_max, 1), 4), np.float64)
+    lines = np.empty((max(k_max + v_max, 1), 4), pos.dtype)
+    proj = np.empty((max(k_max + v_max, 1), 4), pos.dtype)
     ob_idx = np.empty(v_max + 1, np.int64)
-    ob_dsq = np.empty(v_max + 1, np.float64)
+    ob_dsq = np.empty(v_max + 1, pos.dtype)
     stack_node = np.empty(v_max + 1, np.int64)
-    stack_val = np.empty(v_max + 1, np.float64)
+    stack_val = np.empty(v_max + 1, pos.dtype)
     stack_seen = np.empty(v_max + 1, np.bool_)
     shared_map = o_count.shape[0] == 1
     for b in range(n_env):
@@ -1060,31 +1129,35 @@ _BAD_ARRAY = {
 }
 
 
-def _as_float_array(x, name):
+def _as_float_array(x, name, dtype=np.float64):
     try:
-        return np.asarray(x, dtype=np.float64)
+        return np.asarray(x, dtype=dtype)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name} must be a numeric array, got {type(x).__name__}") from exc
 
 
-def _agent_param(x, name, shape):
+def _agent_param(x, name, shape, dtype=np.float64):
     """A scalar or (N,) / (..., N) per-agent parameter as (rows, scalar): rows is ``_NO_ROW`` for a scalar,
-    else a C-contiguous (1 or B, N) float64 array."""
+    else a C-contiguous (1 or B, N) float64 array (and the scalar 0). With ``dtype=np.float32``: ``_NO_ROW32``
+    and the scalar rounded to float32, or float32 rows and ``np.float32(0)``."""
     if isinstance(x, bool):
         raise ValueError(f"{name} must be a number or a float array, got {x!r}")
     if isinstance(x, (float, int)):
         v = float(x)
         if not (math.isfinite(v) and v >= 0.0):
             raise ValueError(f"{name} must be finite and >= 0, got {x!r}")
+        if dtype is np.float32:
+            return _NO_ROW32, _float32(v, name, False)
         return _NO_ROW, v
-    arr = _as_float_array(x, name)
+    arr = _as_float_array(x, name, dtype)
     if arr.ndim == 0:
-        return _agent_param(float(arr), name, shape)
+        return _agent_param(float(arr), name, shape, dtype)
+    zero = 0.0 if dtype is np.float64 else dtype(0.0)
     n = shape[-2]
     if arr.shape == (n,):
-        return np.ascontiguousarray(arr).reshape(1, n), 0.0
+        return np.ascontiguousarray(arr).reshape(1, n), zero
     if arr.shape == shape[:-1]:
-        return np.ascontiguousarray(arr).reshape(math.prod(shape[:-2]), n), 0.0
+        return np.ascontiguousarray(arr).reshape(math.prod(shape[:-2]), n), zero
     raise ValueError(f"{name} must be a scalar or have shape (N,) or {shape[:-1]} (positions' leading shape), "
                      f"got {arr.shape}")
 
@@ -1097,6 +1170,17 @@ def _nonneg_float(x, name, strict):
     if not (math.isfinite(v) and (v > 0.0 if strict else v >= 0.0)):
         raise ValueError(f"{name} must be finite and {'> 0' if strict else '>= 0'}, got {x!r}")
     return v
+
+
+_F32_MAX = float(np.finfo(np.float32).max)
+
+
+def _float32(v, name, strict):
+    """The checked float ``v`` >= 0 rounded to float32, which must still be finite and > 0 (``strict``) or >= 0."""
+    r = np.float32(v) if v <= _F32_MAX else None  # (beyond float32's range numpy would warn and give inf)
+    if r is None or not (r > 0.0 if strict else r >= 0.0):
+        raise ValueError(f"{name} must be finite and {'> 0' if strict else '>= 0'} in float32, got {v!r}")
+    return r
 
 
 def _count(x, name):
@@ -1119,30 +1203,33 @@ def _mask_array(mask, shape):
     return np.ascontiguousarray(arr).reshape(math.prod(shape[:-2]), shape[-2]), True
 
 
-_MAP_CACHE: dict = {}  # polygons' bytes -> ObstacleArrays, so that a map passed as polygons is built once
-_MAP_CACHE_SIZE = 32
+_MAP_CACHE: dict = {p: {} for p in PRECISIONS}  # per precision: polygons' bytes -> ObstacleArrays, so that a
+_MAP_CACHE_SIZE = 32  # map passed as polygons is built once
 
 
-def _map_arrays(obstacles) -> ObstacleArrays:
-    """``obstacles`` as an ObstacleArrays: itself, or the polygons built (and cached by their vertices)."""
+def _map_arrays(obstacles, precision="float64") -> ObstacleArrays:
+    """``obstacles`` as an ObstacleArrays: itself, or the polygons built in ``precision`` (and cached by their
+    vertices)."""
     if isinstance(obstacles, ObstacleArrays):
         return obstacles
+    cache = _MAP_CACHE[precision]
     try:
         key = tuple((a.shape, a.tobytes()) for a in (np.asarray(p, dtype=np.float64) for p in obstacles))
     except (TypeError, ValueError):
         key = None  # unhashable or ragged: build_obstacles names the problem
-    if key is not None and key in _MAP_CACHE:
-        return _MAP_CACHE[key]
-    arrays = build_obstacles(obstacles)
+    if key is not None and key in cache:
+        return cache[key]
+    arrays = build_obstacles(obstacles, precision=precision)
     if key is not None:
-        if len(_MAP_CACHE) >= _MAP_CACHE_SIZE:
-            _MAP_CACHE.pop(next(iter(_MAP_CACHE)))
-        _MAP_CACHE[key] = arrays
+        if len(cache) >= _MAP_CACHE_SIZE:
+            cache.pop(next(iter(cache)))
+        cache[key] = arrays
     return arrays
 
 
 def orca_step(positions, velocities, pref_velocities, radius, max_speed, *, dt, neighbor_dist, max_neighbors,
-              time_horizon, mask=None, obstacles=None, time_horizon_obst=None):
+              time_horizon, mask=None, obstacles=None, time_horizon_obst=None,
+              precision: Literal["float64", "float32"] = "float64"):
     """One ORCA step (RVO2 ``doStep`` without the position update) for a batch of crowds.
 
     Args:
@@ -1167,15 +1254,26 @@ def orca_step(positions, velocities, pref_velocities, radius, max_speed, *, dt, 
         time_horizon_obst: ORCA time horizon for obstacles (s), > 0; required with ``obstacles`` (even a packed
             map whose envs are all empty). An agent considers the edges within
             ``time_horizon_obst * max_speed + radius`` of it.
+        precision: ``"float64"`` (default): RVO2's algorithm in float64, equal to a float64 build of RVO2.
+            ``"float32"``: stock RVO2 itself, which computes in float32: every input (and map vertex) is rounded
+            to float32 once and every operation is a float32 operation in RVO2's order, so the answer is the
+            stock library's (and ``pyrvo``'s) where float64 would differ by float32's rounding, which ill-
+            conditioned LPs amplify to ~3e-4 m/s. Prebuilt ``obstacles`` must come from
+            ``build_obstacles(..., precision="float32")`` (or ``pack_obstacles``'s). The result is float64
+            holding float32 values.
 
     Returns:
         New velocities. Shape: (..., N, 2), m/s, float64. Integrate with ``positions + v * dt``.
 
     Raises:
         ValueError: naming the argument, for wrong shapes, non-finite values, or negative (or zero, for ``dt``,
-            ``time_horizon`` and ``time_horizon_obst``) parameters; for a bad polygon, naming its index and the
-            problem (see `crowdzoo.humans.obstacles.as_polygons`). Nothing is computed for bad input.
+            ``time_horizon`` and ``time_horizon_obst``) parameters (in float32 too, with that precision); for a
+            bad polygon, naming its index and the problem (see `crowdzoo.humans.obstacles.as_polygons`); for an
+            unknown ``precision``, or a prebuilt map of the other one. Nothing is computed for bad input.
     """
+    if precision != "float64":
+        return _orca_step_float32(positions, velocities, pref_velocities, radius, max_speed, dt, neighbor_dist,
+                                  max_neighbors, time_horizon, mask, obstacles, time_horizon_obst, precision)
     # Fast paths first (float64 arrays, Python floats and ints); the helpers handle, and reject, everything else.
     pos = positions if type(positions) is np.ndarray and positions.dtype is _F64 else _as_float_array(
         positions, "positions")
@@ -1228,13 +1326,18 @@ def orca_step(positions, velocities, pref_velocities, radius, max_speed, *, dt, 
 
 
 def _orca_step_obst(pos, vel, pref, rad, rad_val, spd, spd_val, msk, has_mask, dt, neighbor_dist, max_neighbors,
-                    time_horizon, obstacles, time_horizon_obst, out):
-    """`orca_step` with obstacles, after the agent arguments were checked."""
+                    time_horizon, obstacles, time_horizon_obst, out, precision="float64"):
+    """`orca_step` with obstacles, after the agent arguments were checked (and, for float32, rounded)."""
     if not (type(time_horizon_obst) is float and 0.0 < time_horizon_obst < _INF):
         if time_horizon_obst is None:
             raise ValueError("time_horizon_obst is required with obstacles (s, > 0)")
         time_horizon_obst = _nonneg_float(time_horizon_obst, "time_horizon_obst", True)
-    m = obstacles if type(obstacles) is ObstacleArrays else _map_arrays(obstacles)
+    m = obstacles if type(obstacles) is ObstacleArrays else _map_arrays(obstacles, precision)
+    if m.point.dtype != pos.dtype:
+        raise ValueError(f"obstacles were built in {m.point.dtype}, not for precision={precision!r}: build them "
+                         f"with build_obstacles(..., precision={precision!r})")
+    if precision != "float64":
+        time_horizon_obst = _float32(time_horizon_obst, "time_horizon_obst", True)
     shape = pos.shape
     n_env = shape[0] if len(shape) == 3 else math.prod(shape[:-2])
     n_maps = m.count.shape[0]
@@ -1254,6 +1357,44 @@ def _orca_step_obst(pos, vel, pref, rad, rad_val, spd, spd_val, msk, has_mask, d
     if code:
         raise ValueError(_BAD_ARRAY[code])
     return out
+
+
+def _orca_step_float32(positions, velocities, pref_velocities, radius, max_speed, dt, neighbor_dist, max_neighbors,
+                       time_horizon, mask, obstacles, time_horizon_obst, precision):
+    """`orca_step` for a ``precision`` other than float64: checks it is "float32", checks the arguments as
+    `orca_step` does, rounds them to float32 once and runs the kernels' float32 specialization."""
+    if precision != "float32":
+        raise ValueError(f"precision must be one of {', '.join(map(repr, PRECISIONS))}, got {precision!r}")
+    with np.errstate(over="ignore"):  # a value beyond float32's range becomes inf, which the checks reject
+        pos = _as_float_array(positions, "positions", np.float32)
+        vel = _as_float_array(velocities, "velocities", np.float32)
+        pref = _as_float_array(pref_velocities, "pref_velocities", np.float32)
+        shape = pos.shape
+        if len(shape) < 2 or shape[-1] != 2:
+            raise ValueError(f"positions must have shape (..., N, 2), got {shape}")
+        if vel.shape != shape:
+            raise ValueError(f"velocities must have the shape of positions {shape}, got {vel.shape}")
+        if pref.shape != shape:
+            raise ValueError(f"pref_velocities must have the shape of positions {shape}, got {pref.shape}")
+        rad, rad_val = _agent_param(radius, "radius", shape, np.float32)
+        spd, spd_val = _agent_param(max_speed, "max_speed", shape, np.float32)
+    dt = _float32(_nonneg_float(dt, "dt", True), "dt", True)
+    neighbor_dist = _float32(_nonneg_float(neighbor_dist, "neighbor_dist", False), "neighbor_dist", False)
+    max_neighbors = _count(max_neighbors, "max_neighbors")
+    time_horizon = _float32(_nonneg_float(time_horizon, "time_horizon", True), "time_horizon", True)
+    msk, has_mask = _mask_array(mask, shape)
+    kshape = (math.prod(shape[:-2]), shape[-2], 2)
+    pos, vel, pref = (np.ascontiguousarray(x).reshape(kshape) for x in (pos, vel, pref))
+    out = np.empty(kshape, np.float32)
+    if obstacles is not None and not (type(obstacles) in (list, tuple) and len(obstacles) == 0):
+        _orca_step_obst(pos, vel, pref, rad, rad_val, spd, spd_val, msk, has_mask, dt, neighbor_dist, max_neighbors,
+                        time_horizon, obstacles, time_horizon_obst, out, precision)
+    else:
+        code = _orca_kernel(pos, vel, pref, rad, rad_val, spd, spd_val, msk, has_mask, dt, neighbor_dist,
+                            max_neighbors, time_horizon, out)
+        if code:
+            raise ValueError(_BAD_ARRAY[code])
+    return out.astype(np.float64).reshape(shape)
 
 
 def orca_neighbors(positions, *, neighbor_dist, max_neighbors, mask=None):

@@ -2,7 +2,8 @@
 
 The reference trajectories were recorded from RVO2 (Python-RVO2) and live outside the repository; their README
 (``shared/reference/orca/README.md``) defines the fields and the comparisons used here. Set
-``CROWDZOO_ORCA_REFERENCE`` to the folder, or keep it at ``<repo>/../shared/reference/orca``.
+``CROWDZOO_ORCA_REFERENCE`` to the folder, or keep it at ``<repo>/../shared/reference/orca``. Fresh random crowds go
+through ``pyrvo`` (RVO2 2.0.3, float32), when it is installed.
 """
 
 from __future__ import annotations
@@ -28,6 +29,13 @@ needs_reference = pytest.mark.skipif(
     not (_REF / "README.md").is_file(),
     reason=f"RVO2 reference trajectories not found at {_REF} (set CROWDZOO_ORCA_REFERENCE to the folder)",
 )
+
+try:
+    import pyrvo
+except ImportError:  # pragma: no cover - depends on the environment
+    pyrvo = None
+needs_pyrvo = pytest.mark.skipif(pyrvo is None, reason='pyrvo (RVO2 2.0.3 float32 binding) not installed: '
+                                                       'pip install "pyrvo==0.4.3"')
 
 
 @functools.lru_cache(maxsize=None)
@@ -90,6 +98,107 @@ def test_one_step_replay_f64(name):
     v = _step(d, P[:-1], V[:-1], PV)
     np.testing.assert_allclose(v, V[1:], rtol=0, atol=1e-8)
     np.testing.assert_allclose(P[:-1] + v * dt, P[1:], rtol=0, atol=1e-8)
+
+
+# precision="float32" against the same files (measured): every agent-step bit for bit but 30 of circle_crossing's
+# 2000 (|dv| <= 6e-8 m/s, steps 0-9, 77 and 89), where two neighbours sit at exactly equal float32 squared distance
+# and RVO2's kd-tree visits them in another order than crowdzoo's lower index first (the symmetric circle is full
+# of such ties); given RVO2's recorded order, those are bit for bit too.
+EXACT_F32_DIFFERING = {"circle_crossing": 30}
+EXACT_F32_MAX = 1e-7  # m/s, the tie-order differences above
+GOAL_P999 = 2e-5  # m/s, the 99.9th percentile of |dv| over all agent-steps that the issue asks for
+
+
+@needs_reference
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_one_step_replay_exact_float32(name):
+    """Stock (float32) RVO2's own arithmetic: one step from every recorded state is its next velocity, bit for
+    bit, except at neighbour ties, which RVO2's recorded neighbour order resolves."""
+    d = _load("exact", name)
+    P, V, PV = d["positions"], d["velocities"], d["pref_velocities"]
+    v = _step(d, P[:-1], V[:-1], PV, precision="float32")
+    assert v.dtype == np.float64 and np.array_equal(v, v.astype(np.float32))
+    e = np.abs(v - V[1:]).max(axis=-1)
+    assert np.quantile(e, 0.999) <= GOAL_P999
+    differ = list(zip(*np.nonzero(e)))
+    assert len(differ) == EXACT_F32_DIFFERING.get(name, 0)
+    assert e.max() <= EXACT_F32_MAX
+    n = P.shape[1]
+    for k, i in differ:
+        # Relabel the agents so that the lower-index-first tie rule gives RVO2's neighbour order for agent i.
+        ref = d["neighbors"][k][i]
+        perm = np.array([i] + ref + [j for j in range(n) if j != i and j not in ref])
+        v_i = _step(d, P[k][perm], V[k][perm], PV[k][perm], precision="float32")[0]
+        assert np.array_equal(v_i, V[k + 1][i]), (k, i)
+
+
+def _closed_loop_float32(d: dict, steps: int, **kw) -> tuple[np.ndarray, np.ndarray]:
+    """The README's loop with precision="float32" and RVO2's float32 update ``p += v * dt``; returns the
+    positions and velocities of steps 0..steps."""
+    p = d["params"]
+    dt32 = np.float32(p["timeStep"])
+    pos = _f32(d["initial_positions"])
+    vel = np.zeros_like(pos)
+    out_p, out_v = [pos], [vel]
+    for _ in range(steps):
+        pref = pref_velocity_towards(pos, d["goals"], p["maxSpeed"], p["timeStep"])
+        vel = _step(d, pos, vel, pref, precision="float32", **kw)
+        pos = (pos.astype(np.float32) + vel.astype(np.float32) * dt32).astype(np.float64)
+        out_p.append(pos)
+        out_v.append(vel)
+    return np.stack(out_p), np.stack(out_v)
+
+
+@needs_reference
+@pytest.mark.parametrize("name", [s for s in SCENARIOS if s != "circle_crossing"])
+def test_closed_loop_float32_equals_float32_rvo2(name):
+    """precision="float32" reruns each whole recorded run of stock RVO2 bit for bit, positions and velocities.
+    (circle_crossing parts at its first step, at the neighbour ties above, and ORCA amplifies that.)"""
+    d = _load("exact", name)
+    pos, vel = _closed_loop_float32(d, d["pref_velocities"].shape[0])
+    assert np.array_equal(pos, d["positions"])
+    assert np.array_equal(vel, d["velocities"])
+
+
+def _f32(x):
+    """x rounded to float32, as float64."""
+    return np.asarray(x, np.float64).astype(np.float32).astype(np.float64)
+
+
+def _pyrvo_step(pos, vel, pref, radius, speed, dt, nd, mn, th):
+    """One RVO2 step (a fresh pyrvo simulator) from the given float32 state; returns the new velocities."""
+    sim = pyrvo.RVOSimulator(dt, nd, mn, th, th, 0.3, 1.0)
+    for i in range(len(pos)):
+        sim.add_agent([float(pos[i, 0]), float(pos[i, 1])])
+        sim.set_agent_velocity(i, [float(vel[i, 0]), float(vel[i, 1])])
+        sim.set_agent_pref_velocity(i, [float(pref[i, 0]), float(pref[i, 1])])
+        sim.set_agent_radius(i, float(radius[i]))
+        sim.set_agent_max_speed(i, float(speed[i]))
+    sim.do_step()
+    return np.array([[sim.get_agent_velocity(i).x, sim.get_agent_velocity(i).y] for i in range(len(pos))])
+
+
+@needs_pyrvo
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_random_crowds_against_pyrvo_float32(seed):
+    """Fresh random states, dense and overlapping, with per-agent radius and max speed, up to 160 agents (the
+    neighbour grid) and far from the origin: one pyrvo step equals precision="float32" bit for bit (measured over
+    these and 3000 more: no difference away from exact neighbour ties, which random positions do not have)."""
+    rng = np.random.default_rng(seed)
+    for trial in range(30):
+        n = int(rng.choice([3, 12, 40, 100, 160]))
+        offset = float(rng.choice([0.0, 1000.0, -3e4]))
+        pos = _f32(rng.uniform(0, np.sqrt(n) * rng.uniform(0.6, 2.0), (n, 2)) + offset)
+        vel = _f32(rng.uniform(-1.5, 1.5, (n, 2)))
+        pref = _f32(rng.uniform(-2, 2, (n, 2)))
+        radius = _f32(rng.uniform(0.1, 0.5, n))
+        speed = _f32(rng.uniform(0.2, 2.0, n))
+        dt, nd, mn = float(rng.choice([0.1, 0.25])), float(rng.choice([2.0, 10.0])), int(rng.choice([1, 4, 10]))
+        th = 2.0
+        ref = _pyrvo_step(pos, vel, pref, radius, speed, dt, nd, mn, th)
+        v = orca_step(pos, vel, pref, radius, speed, dt=dt, neighbor_dist=nd, max_neighbors=mn, time_horizon=th,
+                      precision="float32")
+        assert np.array_equal(v, ref), (trial, np.abs(v - ref).max())
 
 
 # The README's suggested closed-loop horizons against the 6-decimal float32 files: (last k, atol in m).
@@ -229,7 +338,8 @@ def _random_state(rng, n, side):
     return pos, vel, pref
 
 
-def test_batch_equals_separate_calls_bit_for_bit():
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_batch_equals_separate_calls_bit_for_bit(precision):
     rng = np.random.default_rng(3)
     n, b = 90, 6  # above the brute-force size, so each env builds its own grid
     states = [_random_state(rng, n, side) for side in rng.uniform(3, 12, b)]
@@ -237,18 +347,26 @@ def test_batch_equals_separate_calls_bit_for_bit():
     radius = rng.uniform(0.1, 0.4, (b, n))
     speed = rng.uniform(0.5, 1.5, (b, n))
     mask = rng.random((b, n)) > 0.1
-    batched = orca_step(pos, vel, pref, radius, speed, mask=mask, **KW)
+    kw = dict(KW, precision=precision)
+    batched = orca_step(pos, vel, pref, radius, speed, mask=mask, **kw)
     for e in range(b):
-        single = orca_step(pos[e], vel[e], pref[e], radius[e], speed[e], mask=mask[e], **KW)
+        single = orca_step(pos[e], vel[e], pref[e], radius[e], speed[e], mask=mask[e], **kw)
         assert np.array_equal(batched[e], single)
     # Any leading shape is flattened the same way.
     nested = orca_step(pos.reshape(2, 3, n, 2), vel.reshape(2, 3, n, 2), pref.reshape(2, 3, n, 2),
-                       radius.reshape(2, 3, n), speed.reshape(2, 3, n), mask=mask.reshape(2, 3, n), **KW)
+                       radius.reshape(2, 3, n), speed.reshape(2, 3, n), mask=mask.reshape(2, 3, n), **kw)
     assert nested.shape == (2, 3, n, 2)
     assert np.array_equal(nested.reshape(b, n, 2), batched)
     # Non-contiguous input gives the same answer.
     pos_f = np.asfortranarray(pos)
-    assert np.array_equal(orca_step(pos_f, vel, pref, radius, speed, mask=mask, **KW), batched)
+    assert np.array_equal(orca_step(pos_f, vel, pref, radius, speed, mask=mask, **kw), batched)
+    if precision == "float32":
+        # Inputs are rounded to float32 once: pre-rounded (or float32) inputs give the same answer, and the result
+        # holds float32 values.
+        r32 = [x.astype(np.float32) for x in (pos, vel, pref, radius, speed)]
+        assert np.array_equal(orca_step(*r32, mask=mask, **kw), batched)
+        assert batched.dtype == np.float64 and np.array_equal(batched, batched.astype(np.float32))
+        assert not np.array_equal(batched, orca_step(pos, vel, pref, radius, speed, mask=mask, **KW))
 
 
 def test_masked_agents_affect_nobody():
@@ -350,6 +468,35 @@ def test_bad_input_names_the_argument(arg, value):
     args[arg] = value
     with pytest.raises(ValueError, match=arg):
         _call(args)
+
+
+@pytest.mark.parametrize("precision", ["float16", "Float32", "", None, np.float32, 32])
+def test_bad_precision(precision):
+    with pytest.raises(ValueError, match="precision must be one of 'float64', 'float32', got ") as info:
+        _call({**_good(), "precision": precision})
+    assert "\n" not in str(info.value)
+
+
+FLOAT32_BAD = [
+    ("positions", np.array([[0.0, 1e39], [1.0, 0.0], [0.0, 1.0]])),  # finite in float64, inf in float32
+    ("dt", 1e-50),  # > 0 in float64, 0 in float32
+    ("time_horizon", 1e-46),
+    ("radius", 1e39),
+    ("max_speed", np.array([1.0, 1e39, 1.0])),
+    ("neighbor_dist", 1e39),
+    ("velocities", np.zeros((3, 3))),
+]
+
+
+@pytest.mark.parametrize("arg,value", FLOAT32_BAD, ids=[f"{a}-{i}" for i, (a, _) in enumerate(FLOAT32_BAD)])
+def test_bad_input_float32(arg, value):
+    """In float32 the inputs are checked after rounding: what float32 cannot hold is refused, naming it."""
+    args = {**_good(), "precision": "float32"}
+    _call(args)  # the good call works
+    args[arg] = value
+    with pytest.raises(ValueError, match=arg) as info:
+        _call(args)
+    assert "\n" not in str(info.value)
 
 
 def test_bad_input_other_functions():

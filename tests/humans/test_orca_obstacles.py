@@ -53,14 +53,14 @@ def _kw(p: dict) -> dict:
                 time_horizon=p["timeHorizon"], time_horizon_obst=p["timeHorizonObst"])
 
 
-def _replay(d: dict, with_obstacles: bool = True) -> np.ndarray:
+def _replay(d: dict, with_obstacles: bool = True, precision: str = "float64") -> np.ndarray:
     """Every recorded state stepped once, all K states in one batched call. Returns the new velocities."""
     p = d["params"]
     kw = _kw(p)
     if not with_obstacles:
         kw.pop("time_horizon_obst")
     return orca_step(d["positions"][:-1], d["velocities"][:-1], d["pref_velocities"], p["radius"], p["maxSpeed"],
-                     obstacles=d["obstacles"] if with_obstacles else None, **kw)
+                     obstacles=d["obstacles"] if with_obstacles else None, precision=precision, **kw)
 
 
 # ------------------------------------------------------------------------------------------------ RVO2 references
@@ -79,7 +79,8 @@ def test_one_step_replay_f64(name):
 # the answer p99.9 / max:  bottleneck 3.7e-5 / 7.3e-4, 3.3e-6 / 6.3e-5;  blocks 5.3e-6 / 3.4e-5, 5.3e-6 / 6.7e-6;
 # wall_segment 3.4e-5 / 5.9e-5, 1.6e-5 / 1.7e-5. The agent-steps above 2e-5 (6 of 4800 in bottleneck, 10 of 4800
 # in wall_segment) are jammed agent-agent configurations the obstacles do not touch: rounding the state to float32
-# alone moves the float64 answer there by p99.9 3e-4 (bottleneck), 6e-5 (wall_segment).
+# alone moves the float64 answer there by p99.9 3e-4 (bottleneck), 6e-5 (wall_segment). precision="float32" meets
+# the goal everywhere (test_one_step_replay_exact_float32).
 EXACT_ALL_P999 = 5e-5
 EXACT_MAX = 2e-3
 EXACT_OBSTACLE_P999 = 2e-5
@@ -102,6 +103,66 @@ def test_one_step_replay_exact(name):
     assert np.quantile(e[touched], 0.999) <= EXACT_OBSTACLE_P999
     assert np.quantile(e, 0.999) <= EXACT_ALL_P999
     assert e.max() <= EXACT_MAX
+
+
+# precision="float32" (stock RVO2's arithmetic, obstacle tree included) against the same files (measured): every
+# agent-step bit for bit, 0 of 4800 / 20000 / 4800 differ, but one in bottleneck (step 90, agent 11, |dv| = 7.5e-9
+# m/s), whose neighbours 6 and 16 sit at exactly equal float32 squared distance: RVO2's kd-tree takes them in the
+# other order than crowdzoo's lower index first. Swapping the two agents' labels makes it bit for bit too.
+EXACT_F32_DIFFERING = {"bottleneck": [(90, 11)]}
+EXACT_F32_MAX = 1e-7  # m/s, the tie-order difference above
+GOAL_P999 = 2e-5  # m/s, the 99.9th percentile of |dv| over all agent-steps that the issue asks for
+
+
+def _tied_neighbours(pos: np.ndarray, i: int, range_sq: float) -> list[tuple[int, int]]:
+    """Pairs of agent i's candidate neighbours at exactly equal float32 squared distance (in float32, as RVO2)."""
+    p = pos.astype(np.float32)
+    dsq = ((p[i] - p) ** 2).sum(axis=-1)
+    near = [j for j in range(len(p)) if j != i and dsq[j] < np.float32(range_sq)]
+    return [(a, b) for a in near for b in near if a < b and dsq[a] == dsq[b]]
+
+
+@needs_reference
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_one_step_replay_exact_float32(name):
+    """Against stock (float32) RVO2 with precision="float32": bit for bit, but at neighbour ties (see above)."""
+    d = _load("exact", name)
+    v = _replay(d, precision="float32")
+    assert v.dtype == np.float64 and np.array_equal(v, v.astype(np.float32))
+    e = np.abs(v - d["velocities"][1:]).max(axis=-1)
+    assert np.quantile(e, 0.999) <= GOAL_P999
+    differ = [(int(k), int(i)) for k, i in zip(*np.nonzero(e))]
+    assert differ == EXACT_F32_DIFFERING.get(name, [])
+    assert e.max() <= EXACT_F32_MAX
+    p = d["params"]
+    for k, i in differ:
+        [(a, b)] = _tied_neighbours(d["positions"][k], i, p["neighborDist"] ** 2)
+        perm = np.arange(d["positions"].shape[1])
+        perm[[a, b]] = b, a
+        kw = _kw(p)
+        v_i = orca_step(d["positions"][k][perm], d["velocities"][k][perm], d["pref_velocities"][k][perm], p["radius"],
+                        p["maxSpeed"], obstacles=d["obstacles"], precision="float32", **kw)[i]
+        assert np.array_equal(v_i, d["velocities"][k + 1][i])
+
+
+@needs_reference
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_closed_loop_float32_equals_float32_rvo2(name):
+    """precision="float32" with RVO2's float32 update ``p += v * dt`` reruns the recorded runs of stock RVO2 bit for
+    bit, positions and velocities: blocks and wall_segment whole, bottleneck up to its neighbour tie (step 90)."""
+    d = _load("exact", name)
+    p = d["params"]
+    kw = _kw(p)
+    steps = 90 if name == "bottleneck" else d["pref_velocities"].shape[0]
+    dt32 = np.float32(p["timeStep"])
+    m = build_obstacles(d["obstacles"], precision="float32")
+    pos = _f32(d["initial_positions"])
+    vel = np.zeros_like(pos)
+    for k in range(steps):
+        pref = pref_velocity_towards(pos, d["goals"], p["maxSpeed"], p["timeStep"])
+        vel = orca_step(pos, vel, pref, p["radius"], p["maxSpeed"], obstacles=m, precision="float32", **kw)
+        pos = (pos.astype(np.float32) + vel.astype(np.float32) * dt32).astype(np.float64)
+        assert np.array_equal(pos, d["positions"][k + 1]) and np.array_equal(vel, d["velocities"][k + 1]), k
 
 
 @needs_reference
@@ -230,18 +291,55 @@ def test_random_maps_against_pyrvo(seed):
     assert e.max() <= EXACT_MAX
 
 
+@needs_pyrvo
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_random_maps_against_pyrvo_float32(seed):
+    """As above with precision="float32": the processed obstacles are RVO2's bit for bit (split points included),
+    and so is every one-step replay (measured over seeds 0-7: no agent-step differs)."""
+    rng = np.random.default_rng(seed)
+    side = 16.0
+    polys = _random_map(rng, side)
+    n = 40
+    params = (0.25, 5.0, 10, 3.0, 2.0, 0.3, 1.2)
+    pos0 = _random_points(rng, n, side, polys, params[5])
+    goals = _random_points(rng, n, side, polys, params[5])
+    sim, P, V, PV, VN = _pyrvo_run(polys, pos0, goals, params, 40)
+    m = build_obstacles(polys, precision="float32")
+    assert m.point.dtype == m.direction.dtype == m.node_edge.dtype == np.float32
+    count = int(m.count[0])
+    assert sim.get_num_obstacle_vertices() == count
+    assert count > sum(len(v) for v in polys)  # some edges were split
+    ref_pt = np.array([[sim.get_obstacle_vertex(i).x, sim.get_obstacle_vertex(i).y] for i in range(count)])
+    assert np.array_equal(m.point[0], ref_pt)
+    assert [sim.get_next_obstacle_vertex(i) for i in range(count)] == list(m.next[0])
+    assert [sim.get_prev_obstacle_vertex(i) for i in range(count)] == list(m.prev[0])
+    dt, nd, mn, th, tho, r, vmax = params
+    kw = dict(dt=dt, neighbor_dist=nd, max_neighbors=mn, time_horizon=th, precision="float32")
+    v = orca_step(P, V, PV, r, vmax, obstacles=polys, time_horizon_obst=tho, **kw)
+    touched = np.abs(orca_step(P, V, PV, r, vmax, **kw) - v).max(axis=-1) > 1e-6
+    assert touched.mean() > 0.05
+    assert np.array_equal(v, VN)
+    # The prebuilt map gives the same; the float64 build is refused (its split points are not RVO2's float32 ones).
+    assert np.array_equal(orca_step(P, V, PV, r, vmax, obstacles=m, time_horizon_obst=tho, **kw), v)
+    with pytest.raises(ValueError, match="obstacles were built in float64, not for precision='float32'"):
+        orca_step(P, V, PV, r, vmax, obstacles=build_obstacles(polys), time_horizon_obst=tho, **kw)
+
+
 # ------------------------------------------------------------------------------------------------ batching
 
 
-def test_batch_of_maps_equals_separate_calls_bit_for_bit():
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_batch_of_maps_equals_separate_calls_bit_for_bit(precision):
     rng = np.random.default_rng(7)
     maps = [_random_map(rng, 12.0) for _ in range(3)] + [None]
     n = 30
     pos = rng.uniform(0, 12, (4, n, 2))
     vel = rng.uniform(-1, 1, (4, n, 2))
     pref = rng.uniform(-1.5, 1.5, (4, n, 2))
-    kw = dict(dt=0.25, neighbor_dist=6.0, max_neighbors=8, time_horizon=4.0, time_horizon_obst=2.0)
-    packed = pack_obstacles(maps)
+    kw = dict(dt=0.25, neighbor_dist=6.0, max_neighbors=8, time_horizon=4.0, time_horizon_obst=2.0,
+              precision=precision)
+    packed = pack_obstacles(maps, precision=precision)
+    assert packed.point.dtype == np.dtype(precision)
     assert isinstance(packed, ObstacleArrays) and list(packed.count > 0) == [True, True, True, False]
     batched = orca_step(pos, vel, pref, 0.3, 1.0, obstacles=packed, **kw)
     for b, mp in enumerate(maps):
@@ -251,9 +349,14 @@ def test_batch_of_maps_equals_separate_calls_bit_for_bit():
     assert np.array_equal(batched[3], orca_step(pos[3], vel[3], pref[3], 0.3, 1.0, **kw))
     # A shared map broadcasts over the batch, prebuilt or as polygons.
     shared = orca_step(pos, vel, pref, 0.3, 1.0, obstacles=maps[0], time_horizon_obst=2.0, **kw)
-    assert np.array_equal(shared, orca_step(pos, vel, pref, 0.3, 1.0, obstacles=build_obstacles(maps[0]),
+    assert np.array_equal(shared, orca_step(pos, vel, pref, 0.3, 1.0,
+                                            obstacles=build_obstacles(maps[0], precision=precision),
                                             time_horizon_obst=2.0, **kw))
     assert np.array_equal(shared[0], batched[0])
+    # Prebuilt maps of one precision are packed with it only.
+    other = "float32" if precision == "float64" else "float64"
+    with pytest.raises(ValueError, match=rf"maps\[0\] was built in {other}, not for precision='{precision}'"):
+        pack_obstacles([build_obstacles(maps[0], precision=other)], precision=precision)
 
 
 # ------------------------------------------------------------------------------------------------ long run
@@ -345,6 +448,21 @@ def test_bad_obstacles_name_the_polygon(obstacles, message):
 def test_bad_time_horizon_obst(tho):
     with pytest.raises(ValueError, match="time_horizon_obst"):
         _step([_SQUARE], time_horizon_obst=tho)
+
+
+def test_bad_precision_of_maps():
+    for call in (lambda: build_obstacles([_SQUARE], precision="float16"),
+                 lambda: pack_obstacles([[_SQUARE]], precision=np.float32),
+                 lambda: _step([_SQUARE], time_horizon_obst=2.0, precision="double")):
+        with pytest.raises(ValueError, match="precision must be one of 'float64', 'float32', got ") as info:
+            call()
+        assert "\n" not in str(info.value)
+    # Two vertices that float32 cannot tell apart.
+    with pytest.raises(ValueError, match="obstacle 1: vertices 0 and 1 repeat in float32"):
+        build_obstacles([_SQUARE, [[3.0, 0.0], [3.0 + 1e-9, 0.0]]], precision="float32")
+    assert build_obstacles([_SQUARE, [[3.0, 0.0], [3.0 + 1e-9, 0.0]]]).count[0] == 6  # fine in float64
+    with pytest.raises(ValueError, match="time_horizon_obst must be finite and > 0 in float32"):
+        _step([_SQUARE], time_horizon_obst=1e-50, precision="float32")
 
 
 def test_bad_packed_maps():
