@@ -33,6 +33,17 @@ LABELS = {"hicrowd": "hicrowd (default SAC checkpoint)", "hicrowd-nearest": "hic
           "hicrowd-plan-time": "hicrowd (SAC, lookahead MPC, plan prior + anchor, time-disjoint curve slice)"}
 
 
+def _which_episodes(n: int, dataset: str) -> str:
+    """"all 500" or, for a run on the first n episodes of the test split, "the first 50 of the 500"."""
+    from crowdzoo.scenarios import get_episodes
+
+    try:
+        total = len(get_episodes(dataset, "test"))
+    except (OSError, ValueError):  # ETH-UCY without its data: the count as recorded
+        return f"all {n}"
+    return f"all {n}" if n >= total else f"the first {n} of the {total}"
+
+
 def _row(name: str, m: dict) -> str:
     return (f"| {name} | {m['SR']:.3f} | {m['CR']:.3f} | {m['TR']:.3f} | {m['NT']:.2f} | {m['PL']:.2f} | "
             f"{m['MP']:.2f} | {m['FF']:.3f} |")
@@ -134,7 +145,8 @@ def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str],
         summary = {**summary, "command": scaffold_command(summary["options"])}
     ds, st = summary["dataset"], summary["setting"]
     algo = summary["label"].split()[-1]
-    title = f"HiCrowd ({algo}), {DATASET_WORDS[ds]}, {SETTING_WORDS[st]}{title_extra}: `{name}.pt`"
+    words = DATASET_WORDS.get(ds, ds)
+    title = f"HiCrowd ({algo}), {words}, {SETTING_WORDS[st]}{title_extra}: `{name}.pt`"
     env = "CROWDZOO_DATA=/path/to/eth_ucy " if ds == "eth_ucy" else ""
     text = model_card(summary, curve, title=title, status=f"**Status: {status}**", image=f"{Path(name).name}_curve.png",
                       command=f"{env}{summary['command']}")
@@ -143,7 +155,7 @@ def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str],
         f"Shipped with `python docs/model_card.py --run {run} --name {name} --eval {eval_json}`: this card, "
         f"`{name}.pt` (the run's policy.pt) and `{name}_curve.png`/`.json`.",
         "",
-        f"## Evaluation (all {ev['episodes']} {DATASET_WORDS[ds]} test episodes, {st}, kinematic backend)",
+        f"## Evaluation ({_which_episodes(ev['episodes'], ds)} {words} test episodes, {st}, kinematic backend)",
         "",
         f"`{env}crowdzoo eval --policy NAME --dataset {ds} --setting {st} --json docs/results/NAME_{ds}_{st}.json` "
         f"(this one: `--policy hicrowd --checkpoint policies/hicrowd/{name}.pt`)",

@@ -18,11 +18,17 @@ def _method(path: Path) -> str:
 
 
 def test_every_method_ships_one_recommended_checkpoint_per_setting():
-    """policies/<method>/<dataset>_<setting>.pt for every (dataset, setting); the rest under ablations/."""
+    """policies/<method>/<dataset>_<setting>.pt for every obstacle-free (dataset, setting), HiCrowd also for the map
+    scenarios it was trained on, and nothing else at the top; the rest under ablations/."""
+    from crowdzoo.scenarios.maps import MAP_SCENARIOS
+
     assert {_method(p) for p in SHIPPED} == {"hicrowd", "sarl", "crowdattn"}
+    open_space = [f"{d}_{s}.pt" for d in ("eth_ucy", "synthetic") for s in ("offline", "online")]
+    maps = {f"{d}_{s}.pt" for d in MAP_SCENARIOS for s in ("offline", "online")}
     for method in ("hicrowd", "sarl", "crowdattn"):
         top = sorted(p.name for p in POLICIES.glob(f"{method}/*.pt"))
-        assert top == [f"{d}_{s}.pt" for d in ("eth_ucy", "synthetic") for s in ("offline", "online")], (method, top)
+        assert [n for n in top if n not in maps] == open_space, (method, top)
+        assert method == "hicrowd" or set(top).isdisjoint(maps), (method, top)
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: str(p.relative_to(POLICIES)))
@@ -36,7 +42,8 @@ def test_shipped_checkpoint_has_a_card_and_loads(path):
 
 @pytest.mark.parametrize("path", sorted(POLICIES.glob("hicrowd/**/*.pt")), ids=lambda p: p.name)
 def test_shipped_hicrowd_acts_within_the_unicycle_limits(path):
-    """Each HiCrowd checkpoint rebuilds its actor and MPC (as recorded) and drives a synthetic test episode."""
+    """Each HiCrowd checkpoint rebuilds its actor and MPC (as recorded) and drives two test episodes: synthetic, or
+    of its own map scenario for an actor that reads the range scan."""
     from crowdzoo.config import DEFAULT
     from crowdzoo.envs.vector import CrowdVectorEnv
     from crowdzoo.policies.hicrowd import HiCrowdPolicy
@@ -47,7 +54,8 @@ def test_shipped_hicrowd_acts_within_the_unicycle_limits(path):
         assert getattr(policy.mpc, key) == value, key
     if "mpc_cost" in policy.meta:
         assert policy.cost.to_record() == policy.meta["mpc_cost"]
-    venv = CrowdVectorEnv(2, episodes=get_episodes("synthetic", "test")[:2])
+    dataset = policy.meta["dataset"] if policy.scan_beams else "synthetic"
+    venv = CrowdVectorEnv(2, dataset=dataset, episodes=get_episodes(dataset, "test")[:2])
     obs, _ = venv.reset(seed=0)
     for _ in range(12):
         a = policy.act(obs)
