@@ -425,7 +425,7 @@ def seed_rows(rows: list[Row], dataset: str, setting: str) -> dict[int, Row]:
 def seeds_summary(test_rows: list[Row]) -> str:
     """One sentence: the recommended recipe's test SR over its seeds in every setting that has them."""
     parts = []
-    for d, s in SETTINGS + MAP_SETTINGS:
+    for d, s in SETTINGS:  # the README's datasets; the map seeds are in docs/results.md's seed table
         seeds = seed_rows(test_rows, d, s)
         if seeds:
             sr = [r.metrics["SR"] for r in seeds.values()]
