@@ -9,8 +9,9 @@ path) in float32 like the stock library: the vertices rounded to float32 once, a
 
 A map is a sequence of polygons, each an (M, 2) array of vertices in m, given in RVO2's ``addObstacle`` order:
 a polygon of three or more vertices lists them **counterclockwise** and is solid inside; two vertices are a wall
-segment, impassable from both sides. The structure is built once per map, in Python (it is small and static),
-and then read by the compiled ORCA kernels:
+segment, impassable from both sides. The structure is built once per map (a static map), or at every step from
+the ORCA robot's range-scan walls (`crowdzoo.policies.baselines.OrcaRobotPolicy`), by one compiled kernel
+(`_process_obstacles`, numba, one source for both precisions), and then read by the compiled ORCA kernels:
 
 - **Obstacle list** (one entry per vertex, and so per directed edge from it to ``next``): ``point`` (V, 2) m,
   unit ``direction`` (V, 2) towards ``next``, ``next`` and ``prev`` (V,) indices, ``convex`` (V,) bool (a wall's
@@ -37,6 +38,7 @@ from collections.abc import Sequence
 from typing import Literal, NamedTuple
 
 import numpy as np
+from numba import njit
 
 from crowdzoo.core.geometry import as_polygons
 
@@ -95,19 +97,6 @@ def _polygons(obstacles) -> tuple[np.ndarray, ...]:
     return as_polygons(obstacles)
 
 
-# ------------------------------------------------------------------------------------------------ building
-
-
-def _cross(ax, ay, bx, by):
-    """RVO2 ``det(a, b)``."""
-    return ax * by - ay * bx
-
-
-def _left_of(ax, ay, bx, by, cx, cy):
-    """RVO2 ``leftOf(a, b, c) = det(a - c, b - a)``: positive when c is left of the line a -> b."""
-    return (ax - cx) * (by - ay) - (ay - cy) * (bx - ax)
-
-
 def _dtype(precision) -> type:
     """The numpy scalar type of one of `PRECISIONS`; a one-line ValueError for anything else."""
     if isinstance(precision, str) and precision in PRECISIONS:
@@ -115,7 +104,243 @@ def _dtype(precision) -> type:
     raise ValueError(f"precision must be one of {', '.join(map(repr, PRECISIONS))}, got {precision!r}")
 
 
-def build_obstacles(obstacles, precision: Literal["float64", "float32"] = "float64") -> ObstacleArrays:
+# ------------------------------------------------------------------------------------------------ building
+#
+# One compiled kernel, two precisions: numba compiles `_process_obstacles` once per vertex dtype, and every float
+# that enters its arithmetic is a vertex or one of its scalar arguments (``one``, ``eps``, given in the vertices'
+# dtype), never a bare literal, which numba would take as a float64 and so promote float32 arithmetic (comparisons
+# with 0.0 are exact in either precision). ``fastmath=False``: IEEE operations in RVO2's order, no FMA.
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _cross(ax, ay, bx, by):
+    """RVO2 ``det(a, b)``."""
+    return ax * by - ay * bx
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _left_of(ax, ay, bx, by, cx, cy):
+    """RVO2 ``leftOf(a, b, c) = det(a - c, b - a)``: positive when c is left of the line a -> b."""
+    return (ax - cx) * (by - ay) - (ay - cy) * (bx - ax)
+
+
+@njit(cache=True, fastmath=False)
+def _grown(a, size):
+    """The 1-D array `a` copied into the start of a new array of `size` >= len(a) elements."""
+    out = np.empty(size, a.dtype)
+    out[: a.shape[0]] = a
+    return out
+
+
+@njit(cache=True, fastmath=False)
+def _process_obstacles(vert, start, one, eps):
+    """RVO2's ``addObstacle`` for each polygon, then ``KdTree::buildObstacleTree`` with edge splitting.
+
+    Args:
+        vert: (N, 2) the polygons' vertices one after another, float64 or float32 (the precision of everything).
+        start: (P + 1,) int64, polygon k's vertices are ``vert[start[k]:start[k + 1]]``.
+        one, eps: 1 and ``RVO_EPSILON`` in the vertices' dtype.
+
+    Returns:
+        ``point`` (V, 2), ``direction`` (V, 2), ``next``, ``prev``, ``convex``, ``node_obst``, ``node_left``,
+        ``node_right`` (V,) and ``node_edge`` (V, 9), its bounding boxes not yet widened (see `build_obstacles`).
+    """
+    n0 = vert.shape[0]
+    cap = max(2 * n0, 8)  # capacity of the per-vertex (and per-node) arrays, doubled when splits fill it
+    px = np.empty(cap, vert.dtype)
+    py = np.empty(cap, vert.dtype)
+    dx = np.empty(cap, vert.dtype)
+    dy = np.empty(cap, vert.dtype)
+    nxt = np.empty(cap, np.int64)
+    prv = np.empty(cap, np.int64)
+    convex = np.empty(cap, np.bool_)
+    for k in range(start.shape[0] - 1):  # RVOSimulator::addObstacle
+        base = start[k]
+        m = start[k + 1] - base
+        for i in range(m):
+            a = base + i
+            b = base + (i + 1) % m
+            c = base + (i + m - 1) % m
+            ex = vert[b, 0] - vert[a, 0]
+            ey = vert[b, 1] - vert[a, 1]
+            inv = one / math.sqrt(ex * ex + ey * ey)  # normalize(v) = v / abs(v), as v * (1 / abs(v))
+            px[a] = vert[a, 0]
+            py[a] = vert[a, 1]
+            dx[a] = ex * inv
+            dy[a] = ey * inv
+            nxt[a] = b
+            prv[a] = c
+            convex[a] = m == 2 or _left_of(vert[c, 0], vert[c, 1], vert[a, 0], vert[a, 1], vert[b, 0],
+                                           vert[b, 1]) >= 0.0
+    n_vert = n0
+    node_obst = np.empty(cap, np.int64)
+    node_left = np.empty(cap, np.int64)
+    node_right = np.empty(cap, np.int64)
+    n_node = 0
+    left_tmp = np.empty(cap, np.int64)
+    right_tmp = np.empty(cap, np.int64)
+    # KdTree::buildObstacleTreeRecursive, depth first and left first (RVO2's order of nodes and of new vertices),
+    # with an explicit stack of edge lists: entry q holds the edges edge_buf[seg_start[q]:][:seg_len[q]], for the
+    # child of node seg_parent[q] on side seg_is_left[q]. Entries lie one after another in edge_buf, so the popped
+    # one is the last and its children overwrite it (right list first, then the left one, popped next).
+    edge_buf = np.empty(2 * cap, np.int64)
+    edge_buf[:n0] = np.arange(n0)
+    seg_start = np.zeros(cap, np.int64)
+    seg_len = np.zeros(cap, np.int64)
+    seg_parent = np.zeros(cap, np.int64)
+    seg_is_left = np.zeros(cap, np.bool_)
+    seg_len[0] = n0
+    seg_parent[0] = -1
+    top = 1
+    while top > 0:
+        top -= 1
+        s = seg_start[top]
+        n = seg_len[top]
+        if n == 0:
+            continue
+        node = n_node
+        n_node += 1
+        node_left[node] = -1
+        node_right[node] = -1
+        parent = seg_parent[top]
+        if parent >= 0:
+            if seg_is_left[top]:
+                node_left[parent] = node
+            else:
+                node_right[parent] = node
+        # The first edge minimising (larger side, smaller side), counting each straddling edge on both sides. As
+        # in RVO2, a candidate's count stops once it cannot win (the pair only grows), which never changes the
+        # choice; the initial best (n, n) loses to every candidate.
+        best = 0
+        best_hi = n
+        best_lo = n
+        for i in range(n):
+            e1 = edge_buf[s + i]
+            e2 = nxt[e1]
+            size_l = 0
+            size_r = 0
+            for j in range(n):
+                if j == i:
+                    continue
+                f1 = edge_buf[s + j]
+                f2 = nxt[f1]
+                l1 = _left_of(px[e1], py[e1], px[e2], py[e2], px[f1], py[f1])
+                l2 = _left_of(px[e1], py[e1], px[e2], py[e2], px[f2], py[f2])
+                if l1 >= -eps and l2 >= -eps:
+                    size_l += 1
+                elif l1 <= eps and l2 <= eps:
+                    size_r += 1
+                else:
+                    size_l += 1
+                    size_r += 1
+                hi = max(size_l, size_r)
+                lo = min(size_l, size_r)
+                if hi > best_hi or (hi == best_hi and lo >= best_lo):
+                    break
+            hi = max(size_l, size_r)
+            lo = min(size_l, size_r)
+            if hi < best_hi or (hi == best_hi and lo < best_lo):
+                best = i
+                best_hi = hi
+                best_lo = lo
+        i1 = edge_buf[s + best]
+        i2 = nxt[i1]
+        n_left = 0
+        n_right = 0
+        for j in range(n):
+            if j == best:
+                continue
+            j1 = edge_buf[s + j]
+            j2 = nxt[j1]
+            l1 = _left_of(px[i1], py[i1], px[i2], py[i2], px[j1], py[j1])
+            l2 = _left_of(px[i1], py[i1], px[i2], py[i2], px[j2], py[j2])
+            if l1 >= -eps and l2 >= -eps:
+                left_tmp[n_left] = j1
+                n_left += 1
+            elif l1 <= eps and l2 <= eps:
+                right_tmp[n_right] = j1
+                n_right += 1
+            else:
+                # Split edge j at the crossing with edge i's line: a new vertex after j1.
+                ix = px[i2] - px[i1]
+                iy = py[i2] - py[i1]
+                t = _cross(ix, iy, px[j1] - px[i1], py[j1] - py[i1]) / _cross(ix, iy, px[j1] - px[j2],
+                                                                              py[j1] - py[j2])
+                if n_vert == cap:
+                    cap *= 2
+                    px, py, dx, dy = _grown(px, cap), _grown(py, cap), _grown(dx, cap), _grown(dy, cap)
+                    nxt, prv, convex = _grown(nxt, cap), _grown(prv, cap), _grown(convex, cap)
+                    node_obst, node_left = _grown(node_obst, cap), _grown(node_left, cap)
+                    node_right = _grown(node_right, cap)
+                    left_tmp, right_tmp = _grown(left_tmp, cap), _grown(right_tmp, cap)
+                new = n_vert
+                n_vert += 1
+                px[new] = px[j1] + t * (px[j2] - px[j1])
+                py[new] = py[j1] + t * (py[j2] - py[j1])
+                dx[new] = dx[j1]
+                dy[new] = dy[j1]
+                nxt[new] = j2
+                prv[new] = j1
+                convex[new] = True
+                nxt[j1] = new
+                prv[j2] = new
+                if l1 > 0.0:
+                    left_tmp[n_left] = j1
+                    right_tmp[n_right] = new
+                else:
+                    right_tmp[n_right] = j1
+                    left_tmp[n_left] = new
+                n_left += 1
+                n_right += 1
+        node_obst[node] = i1
+        end = s + n_right + n_left
+        if end > edge_buf.shape[0]:
+            edge_buf = _grown(edge_buf, max(2 * edge_buf.shape[0], end))
+        if top + 2 > seg_start.shape[0]:
+            size = 2 * seg_start.shape[0]
+            seg_start, seg_len = _grown(seg_start, size), _grown(seg_len, size)
+            seg_parent, seg_is_left = _grown(seg_parent, size), _grown(seg_is_left, size)
+        edge_buf[s:s + n_right] = right_tmp[:n_right]
+        edge_buf[s + n_right:end] = left_tmp[:n_left]
+        seg_start[top], seg_len[top], seg_parent[top], seg_is_left[top] = s, n_right, node, False
+        top += 1
+        seg_start[top], seg_len[top], seg_parent[top], seg_is_left[top] = s + n_right, n_left, node, True
+        top += 1
+    node_edge = np.empty((n_vert, 9), vert.dtype)
+    for t_ in range(n_vert):
+        o = node_obst[t_]
+        q = nxt[o]
+        ex = px[q] - px[o]
+        ey = py[q] - py[o]
+        node_edge[t_, 0] = px[o]
+        node_edge[t_, 1] = py[o]
+        node_edge[t_, 2] = ex
+        node_edge[t_, 3] = ey
+        node_edge[t_, 4] = ex * ex + ey * ey
+        node_edge[t_, 5] = min(px[o], px[q])
+        node_edge[t_, 6] = min(py[o], py[q])
+        node_edge[t_, 7] = max(px[o], px[q])
+        node_edge[t_, 8] = max(py[o], py[q])
+    # Subtree bounding boxes (children have larger ids than their parent).
+    for t_ in range(n_vert - 1, -1, -1):
+        for c in (node_left[t_], node_right[t_]):
+            if c >= 0:
+                for d in range(5, 7):
+                    node_edge[t_, d] = min(node_edge[t_, d], node_edge[c, d])
+                for d in range(7, 9):
+                    node_edge[t_, d] = max(node_edge[t_, d], node_edge[c, d])
+    point = np.empty((n_vert, 2), vert.dtype)
+    direction = np.empty((n_vert, 2), vert.dtype)
+    point[:, 0] = px[:n_vert]
+    point[:, 1] = py[:n_vert]
+    direction[:, 0] = dx[:n_vert]
+    direction[:, 1] = dy[:n_vert]
+    return (point, direction, nxt[:n_vert].copy(), prv[:n_vert].copy(), convex[:n_vert].copy(),
+            node_obst[:n_vert].copy(), node_left[:n_vert].copy(), node_right[:n_vert].copy(), node_edge)
+
+
+def build_obstacles(obstacles, precision: Literal["float64", "float32"] = "float64", *,
+                    validated: bool = False) -> ObstacleArrays:
     """RVO2's ``addObstacle`` (each polygon in order) then ``processObstacles`` for one map.
 
     Args:
@@ -125,156 +350,55 @@ def build_obstacles(obstacles, precision: Literal["float64", "float32"] = "float
         precision: ``"float64"``, or ``"float32"`` for `crowdzoo.humans.orca.orca_step`'s float32 path: the
             vertices are rounded to float32 (where two consecutive ones must still differ) and everything is
             computed as stock RVO2 does, in float32, which can move split points and even the tree.
+        validated: True skips `as_polygons`'s checks, for maps valid by construction that are built at every
+            step: `crowdzoo.policies.baselines.OrcaRobotPolicy`'s walls from `scan_walls` (two distinct finite
+            vertices each). The caller guarantees a sequence of (M, 2) float64 arrays that `as_polygons` would
+            return unchanged; anything else gives undefined results instead of an error. (The float32 check
+            for vertices that round together still runs.)
 
     Returns:
         The structure for one environment (leading dimension 1), shared by a whole batch when passed to
         `crowdzoo.humans.orca.orca_step` (with the same precision); its float arrays have that dtype.
     """
     dtype = _dtype(precision)
-    polys = _polygons(obstacles)
-    # Scalars are Python floats (float64), or numpy float32 scalars, whose operations are float32 ones (np.sqrt of
-    # a float32 is correctly rounded, like std::sqrt of a float); the arrays take the same dtype.
-    num = float if dtype is np.float64 else np.float32
-    sqrt = math.sqrt if dtype is np.float64 else np.sqrt
-    one = num(1.0)
-    eps = num(RVO_EPSILON)
-    px: list[float] = []
-    py: list[float] = []
-    dx: list[float] = []
-    dy: list[float] = []
-    nxt: list[int] = []
-    prv: list[int] = []
-    convex: list[bool] = []
-    for k, v in enumerate(polys):  # RVOSimulator::addObstacle
-        m = v.shape[0]
-        base = len(px)
-        if dtype is np.float32:
-            v = v.astype(np.float32)
-            same = np.all(v == np.roll(v, -1, axis=0), axis=1)
-            if same.any():
-                i = int(np.argmax(same))
-                raise ValueError(f"obstacle {k}: vertices {i} and {(i + 1) % m} repeat in float32; move them apart")
-        for i in range(m):
-            x0, y0 = num(v[i, 0]), num(v[i, 1])
-            x1, y1 = num(v[(i + 1) % m, 0]), num(v[(i + 1) % m, 1])
-            ex, ey = x1 - x0, y1 - y0
-            inv = one / sqrt(ex * ex + ey * ey)  # normalize(v) = v / abs(v), as v * (1 / abs(v))
-            px.append(x0)
-            py.append(y0)
-            dx.append(ex * inv)
-            dy.append(ey * inv)
-            nxt.append(base + (i + 1) % m)
-            prv.append(base + (i - 1) % m)
-            if m == 2:
-                convex.append(True)
-            else:
-                xp, yp = num(v[i - 1, 0]), num(v[i - 1, 1])
-                convex.append(bool(_left_of(xp, yp, x0, y0, x1, y1) >= 0.0))
-    node_obst: list[int] = []
-    node_left: list[int] = []
-    node_right: list[int] = []
-    # KdTree::buildObstacleTreeRecursive, depth first and left first (RVO2's order of nodes and of new vertices),
-    # with an explicit stack: (edges, parent node, is left child).
-    stack: list[tuple[list[int], int, bool]] = [(list(range(len(px))), -1, True)]
-    while stack:
-        edges, parent, is_left = stack.pop()
-        if not edges:
-            continue
-        node = len(node_obst)
-        node_obst.append(-1)
-        node_left.append(-1)
-        node_right.append(-1)
-        if parent >= 0:
-            (node_left if is_left else node_right)[parent] = node
-        n = len(edges)
-        e = np.array(edges, dtype=np.int64)
-        n2 = np.array([nxt[k] for k in edges], dtype=np.int64)
-        ax, ay = np.array(px, dtype)[e], np.array(py, dtype)[e]
-        bx, by = np.array(px, dtype)[n2], np.array(py, dtype)[n2]
-        # l1[i, j], l2[i, j]: edge j's two ends relative to edge i's line (RVO2's j1LeftOfI, j2LeftOfI).
-        l1 = _left_of(ax[:, None], ay[:, None], bx[:, None], by[:, None], ax[None, :], ay[None, :])
-        l2 = _left_of(ax[:, None], ay[:, None], bx[:, None], by[:, None], bx[None, :], by[None, :])
-        on_left = (l1 >= -eps) & (l2 >= -eps)
-        on_right = ~on_left & (l1 <= eps) & (l2 <= eps)
-        off_diag = ~np.eye(n, dtype=bool)
-        left_size = ((~on_right) & off_diag).sum(axis=1)
-        right_size = ((~on_left) & off_diag).sum(axis=1)
-        # The first edge minimising (larger side, smaller side); RVO2's early exit of its inner loop only skips
-        # candidates that cannot win, so full counts choose the same edge.
-        hi = np.maximum(left_size, right_size)
-        lo = np.minimum(left_size, right_size)
-        best = int(np.lexsort((np.arange(n), lo, hi))[0])
-        i1 = edges[best]
-        i2 = nxt[i1]
-        left_edges: list[int] = []
-        right_edges: list[int] = []
-        for j in range(n):
-            if j == best:
-                continue
-            j1 = edges[j]
-            j2 = nxt[j1]
-            a_left = float(l1[best, j])
-            if on_left[best, j]:
-                left_edges.append(j1)
-            elif on_right[best, j]:
-                right_edges.append(j1)
-            else:
-                # Split edge j at the crossing with edge i's line.
-                ix, iy = px[i2] - px[i1], py[i2] - py[i1]
-                t = _cross(ix, iy, px[j1] - px[i1], py[j1] - py[i1]) / _cross(ix, iy, px[j1] - px[j2],
-                                                                              py[j1] - py[j2])
-                new = len(px)
-                px.append(px[j1] + t * (px[j2] - px[j1]))
-                py.append(py[j1] + t * (py[j2] - py[j1]))
-                dx.append(dx[j1])
-                dy.append(dy[j1])
-                nxt.append(j2)
-                prv.append(j1)
-                convex.append(True)
-                nxt[j1] = new
-                prv[j2] = new
-                if a_left > 0.0:
-                    left_edges.append(j1)
-                    right_edges.append(new)
-                else:
-                    right_edges.append(j1)
-                    left_edges.append(new)
-        node_obst[node] = i1
-        stack.append((right_edges, node, False))
-        stack.append((left_edges, node, True))
-    v_count = len(px)
-    node_edge = np.zeros((v_count, 9), dtype)
-    for t_, o in enumerate(node_obst):
-        ex, ey = px[nxt[o]] - px[o], py[nxt[o]] - py[o]
-        node_edge[t_, :5] = (px[o], py[o], ex, ey, ex * ex + ey * ey)
-        node_edge[t_, 5:] = (min(px[o], px[nxt[o]]), min(py[o], py[nxt[o]]), max(px[o], px[nxt[o]]),
-                             max(py[o], py[nxt[o]]))
-    # Subtree bounding boxes (children have larger ids than their parent), widened far beyond rounding: the query
-    # skips a subtree whose box is out of range, where RVO2 would visit it and insert nothing.
-    for t_ in range(v_count - 1, -1, -1):
-        for c in (node_left[t_], node_right[t_]):
-            if c >= 0:
-                node_edge[t_, 5:7] = np.minimum(node_edge[t_, 5:7], node_edge[c, 5:7])
-                node_edge[t_, 7:9] = np.maximum(node_edge[t_, 7:9], node_edge[c, 7:9])
+    polys = obstacles if validated else _polygons(obstacles)
+    sizes = np.array([v.shape[0] for v in polys], np.int64)
+    start = np.zeros(sizes.shape[0] + 1, np.int64)
+    np.cumsum(sizes, out=start[1:])
+    vert = (np.concatenate(polys) if len(polys) else np.zeros((0, 2))).astype(dtype, copy=False)
+    if dtype is np.float32:
+        cyc = np.arange(vert.shape[0]) + 1  # each vertex's successor in its polygon
+        cyc[start[1:] - 1] = start[:-1]
+        same = np.flatnonzero(np.all(vert == vert[cyc], axis=1))
+        if same.size:
+            k = int(np.searchsorted(start, same[0], side="right")) - 1
+            i, m = int(same[0] - start[k]), int(sizes[k])
+            raise ValueError(f"obstacle {k}: vertices {i} and {(i + 1) % m} repeat in float32; move them apart")
+    point, direction, nxt, prv, convex, node_obst, node_left, node_right, node_edge = _process_obstacles(
+        np.ascontiguousarray(vert), start, dtype(1.0), dtype(RVO_EPSILON))
+    v_count = point.shape[0]
+    # Widen the subtree bounding boxes far beyond rounding: the query skips a subtree whose box is out of range,
+    # where RVO2 would visit it and insert nothing.
     if v_count:
         slack = (1e-9 if dtype is np.float64 else 1e-5) * (1.0 + float(np.abs(node_edge[:, 5:9]).max()))
         node_edge[:, 5:7] -= slack
         node_edge[:, 7:9] += slack
     return ObstacleArrays(
-        point=np.stack([np.array(px, dtype), np.array(py, dtype)], axis=1).reshape(1, v_count, 2),
-        direction=np.stack([np.array(dx, dtype), np.array(dy, dtype)], axis=1).reshape(1, v_count, 2),
-        next=np.array(nxt, np.int64).reshape(1, v_count),
-        prev=np.array(prv, np.int64).reshape(1, v_count),
-        convex=np.array(convex, np.bool_).reshape(1, v_count),
-        node_obst=np.array(node_obst, np.int64).reshape(1, v_count),
-        node_left=np.array(node_left, np.int64).reshape(1, v_count),
-        node_right=np.array(node_right, np.int64).reshape(1, v_count),
+        point=point.reshape(1, v_count, 2),
+        direction=direction.reshape(1, v_count, 2),
+        next=nxt.reshape(1, v_count),
+        prev=prv.reshape(1, v_count),
+        convex=convex.reshape(1, v_count),
+        node_obst=node_obst.reshape(1, v_count),
+        node_left=node_left.reshape(1, v_count),
+        node_right=node_right.reshape(1, v_count),
         node_edge=node_edge.reshape(1, v_count, 9),
         count=np.array([v_count], np.int64),
     )
 
 
-def pack_obstacles(maps, precision: Literal["float64", "float32"] = "float64") -> ObstacleArrays:
+def pack_obstacles(maps, precision: Literal["float64", "float32"] = "float64", *,
+                   validated: bool = False) -> ObstacleArrays:
     """One padded structure for a batch of environments with different maps.
 
     Args:
@@ -282,6 +406,8 @@ def pack_obstacles(maps, precision: Literal["float64", "float32"] = "float64") -
             :class:`ObstacleArrays` of one environment (built with ``precision``), or ``None`` / ``[]`` for no
             obstacles.
         precision: ``"float64"`` or ``"float32"``, as for :func:`build_obstacles`.
+        validated: passed to :func:`build_obstacles` for every map given as polygons: True only for maps valid
+            by construction (the ORCA robot's scan walls).
 
     Returns:
         :class:`ObstacleArrays` with B = len(maps), padded to the largest vertex count (at least 1); pass it as
@@ -300,7 +426,7 @@ def pack_obstacles(maps, precision: Literal["float64", "float32"] = "float64") -
             built.append(m)
             continue
         try:
-            built.append(build_obstacles(m, precision))
+            built.append(build_obstacles(m, precision, validated=validated))
         except ValueError as exc:
             raise ValueError(f"maps[{b}]: {exc}") from None
     n_env = len(built)

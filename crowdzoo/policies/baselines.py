@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -52,29 +53,41 @@ def scan_walls(ranges: np.ndarray, r_max: float, max_gap: float, reach: float = 
         B lists of (2, 2) vertex arrays, robot frame (m).
     """
     r = np.asarray(ranges, np.float64)
-    S = r.shape[-1]
+    B, S = r.shape
     step = 2.0 * math.pi / S
     ang = step * np.arange(S)
     pts = np.stack([r * np.cos(ang), r * np.sin(ang)], axis=-1)  # (B, S, 2)
     hit = np.isfinite(r) & (r < float(r_max) * (1.0 - 1e-6)) & (r <= reach)
-    out = []
-    for b in range(r.shape[0]):
-        walls = []
-        joined = np.zeros(S, bool)
-        if S > 1:
-            for k in np.flatnonzero(hit[b] & np.roll(hit[b], -1)).tolist():
-                j = (k + 1) % S
-                if S == 2 and k == 1:
-                    break  # two beams: one pair
-                d = float(np.hypot(*(pts[b, j] - pts[b, k])))
-                if 1e-6 < d < max_gap:
-                    walls.append(np.array([pts[b, k], pts[b, j]]))
-                    joined[k] = joined[j] = True
-        for k in np.flatnonzero(hit[b] & ~joined).tolist():
-            half = 0.5 * max(r[b, k] * step, 0.05)
-            across = half * np.array([-math.sin(ang[k]), math.cos(ang[k])])
-            walls.append(np.array([pts[b, k] - across, pts[b, k] + across]))
-        out.append(walls)
+    # Beam k's wall to beam k + 1 (mod S): both hit, 1e-6 m < distance < max_gap.
+    pair = hit & np.roll(hit, -1, axis=1)
+    if S == 1:
+        pair[:] = False  # one beam: no neighbour
+    elif S == 2:
+        pair[:, 1] = False  # two beams: one pair
+    with np.errstate(invalid="ignore"):  # beams without a hit may be inf or NaN; never joined
+        gap = pts[:, np.r_[1:S, 0]] - pts
+        d = np.hypot(gap[..., 0], gap[..., 1])
+    joins = pair & (d > 1e-6) & (d < max_gap)
+    joined = joins | np.roll(joins, 1, axis=1)
+    bj, kj = np.nonzero(joins)  # env-major, beams in order
+    segs = np.stack([pts[bj, kj], pts[bj, (kj + 1) % S]], axis=1)
+    bl, kl = np.nonzero(hit & ~joined)
+    half = 0.5 * np.maximum(r[bl, kl] * step, 0.05)
+    across = half[:, None] * _across_unit(S)[kl]
+    lone = np.stack([pts[bl, kl] - across, pts[bl, kl] + across], axis=1)
+    # Per env: its joined segments, then its lone hits' segments.
+    cut_j = np.searchsorted(bj, np.arange(B + 1))
+    cut_l = np.searchsorted(bl, np.arange(B + 1))
+    return [list(segs[cut_j[b]:cut_j[b + 1]]) + list(lone[cut_l[b]:cut_l[b + 1]]) for b in range(B)]
+
+
+@functools.lru_cache(maxsize=8)
+def _across_unit(S: int) -> np.ndarray:
+    """(S, 2) the unit vectors (-sin, cos) across the S beams of `scan_walls` (``math``'s sin and cos, as the
+    walls have always been drawn with). Read only."""
+    ang = 2.0 * math.pi / S * np.arange(S)
+    out = np.array([[-math.sin(a), math.cos(a)] for a in ang.tolist()])
+    out.flags.writeable = False
     return out
 
 
@@ -155,7 +168,9 @@ class OrcaRobotPolicy:
             if any(walls):
                 from crowdzoo.humans.obstacles import pack_obstacles
 
-                extra = {"obstacles": pack_obstacles(walls), "time_horizon_obst": cfg.orca.time_horizon_obst}
+                # The walls are valid by construction (two distinct finite ends): no per-step validation.
+                extra = {"obstacles": pack_obstacles(walls, validated=True),
+                         "time_horizon_obst": cfg.orca.time_horizon_obst}
         new = orca_step(
             pos, vel, pref, radius, vmax, dt=cfg.world.dt, neighbor_dist=cfg.orca.neighbor_dist,
             max_neighbors=cfg.orca.max_neighbors, time_horizon=cfg.orca.time_horizon, mask=mask, **extra,
