@@ -91,7 +91,7 @@ def default_checkpoint(dataset: str, setting: str) -> Path:
 
 def train_command(dataset: str, setting: str) -> str:
     return (f"train one with `crowdzoo train hicrowd --algo sac --dataset {dataset} --setting {setting}` and pass "
-            "checkpoint=RUN/policy.pt (RUN: the folder it prints)")
+            "--checkpoint RUN/policy.pt (Python: checkpoint=...; RUN: the folder it prints)")
 
 
 def check_actor_spec(spec: dict) -> dict:

@@ -368,7 +368,7 @@ def load_checkpoint(path: str | Path | None, method: str, dataset: str, setting:
         raise ValueError(f"setting must be one of {list(SETTINGS)}, got {setting!r}")
     p = Path(path) if path is not None else default_checkpoint(method, dataset, setting)
     hint = (f"train one with `crowdzoo train {method} --dataset {dataset} --setting {setting}` and pass "
-            "checkpoint=RUN/policy.pt (RUN: the folder it prints)")
+            "--checkpoint RUN/policy.pt (Python: checkpoint=...; RUN: the folder it prints)")
     state, meta = _load(p, kind=method, hint=hint)
     return state, meta, p
 
