@@ -124,6 +124,23 @@ def _left_of(ax, ay, bx, by, cx, cy):
     return (ax - cx) * (by - ay) - (ay - cy) * (bx - ax)
 
 
+_LEFT, _RIGHT, _BOTH = 0, 1, 2
+"""Where edge f1 -> f2 lies against edge e1 -> e2's line (`_side`): left, right, or across it."""
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _side(px, py, e1, e2, f1, f2, eps):
+    """(where, l1): edge f1 -> f2 against edge e1 -> e2's line, as RVO2's ``j1LeftOfI`` / ``j2LeftOfI`` tests
+    decide it (`_LEFT`, `_RIGHT` or `_BOTH`, within `eps`), and ``leftOf`` of f1 (the side f1 keeps when split)."""
+    l1 = _left_of(px[e1], py[e1], px[e2], py[e2], px[f1], py[f1])
+    l2 = _left_of(px[e1], py[e1], px[e2], py[e2], px[f2], py[f2])
+    if l1 >= -eps and l2 >= -eps:
+        return _LEFT, l1
+    if l1 <= eps and l2 <= eps:
+        return _RIGHT, l1
+    return _BOTH, l1
+
+
 @njit(cache=True, fastmath=False)
 def _grown(a, size):
     """The 1-D array `a` copied into the start of a new array of `size` >= len(a) elements."""
@@ -223,16 +240,9 @@ def _process_obstacles(vert, start, one, eps):
                 if j == i:
                     continue
                 f1 = edge_buf[s + j]
-                f2 = nxt[f1]
-                l1 = _left_of(px[e1], py[e1], px[e2], py[e2], px[f1], py[f1])
-                l2 = _left_of(px[e1], py[e1], px[e2], py[e2], px[f2], py[f2])
-                if l1 >= -eps and l2 >= -eps:
-                    size_l += 1
-                elif l1 <= eps and l2 <= eps:
-                    size_r += 1
-                else:
-                    size_l += 1
-                    size_r += 1
+                where, _ = _side(px, py, e1, e2, f1, nxt[f1], eps)
+                size_l += where != _RIGHT
+                size_r += where != _LEFT
                 hi = max(size_l, size_r)
                 lo = min(size_l, size_r)
                 if hi > best_hi or (hi == best_hi and lo >= best_lo):
@@ -252,12 +262,11 @@ def _process_obstacles(vert, start, one, eps):
                 continue
             j1 = edge_buf[s + j]
             j2 = nxt[j1]
-            l1 = _left_of(px[i1], py[i1], px[i2], py[i2], px[j1], py[j1])
-            l2 = _left_of(px[i1], py[i1], px[i2], py[i2], px[j2], py[j2])
-            if l1 >= -eps and l2 >= -eps:
+            where, l1 = _side(px, py, i1, i2, j1, j2, eps)
+            if where == _LEFT:
                 left_tmp[n_left] = j1
                 n_left += 1
-            elif l1 <= eps and l2 <= eps:
+            elif where == _RIGHT:
                 right_tmp[n_right] = j1
                 n_right += 1
             else:

@@ -1282,12 +1282,7 @@ def orca_step(positions, velocities, pref_velocities, radius, max_speed, *, dt, 
     pref = pref_velocities if type(pref_velocities) is np.ndarray and pref_velocities.dtype is _F64 else (
         _as_float_array(pref_velocities, "pref_velocities"))
     shape = pos.shape
-    if len(shape) < 2 or shape[-1] != 2:
-        raise ValueError(f"positions must have shape (..., N, 2), got {shape}")
-    if vel.shape != shape:
-        raise ValueError(f"velocities must have the shape of positions {shape}, got {vel.shape}")
-    if pref.shape != shape:
-        raise ValueError(f"pref_velocities must have the shape of positions {shape}, got {pref.shape}")
+    _check_shapes(shape, vel, pref)
     if type(radius) is float and 0.0 <= radius < _INF:
         rad, rad_val = _NO_ROW, radius
     else:
@@ -1359,6 +1354,16 @@ def _orca_step_obst(pos, vel, pref, rad, rad_val, spd, spd_val, msk, has_mask, d
     return out
 
 
+def _check_shapes(shape, vel, pref) -> None:
+    """`orca_step`'s shape checks: positions (..., N, 2), velocities and preferred velocities of that shape."""
+    if len(shape) < 2 or shape[-1] != 2:
+        raise ValueError(f"positions must have shape (..., N, 2), got {shape}")
+    if vel.shape != shape:
+        raise ValueError(f"velocities must have the shape of positions {shape}, got {vel.shape}")
+    if pref.shape != shape:
+        raise ValueError(f"pref_velocities must have the shape of positions {shape}, got {pref.shape}")
+
+
 def _orca_step_float32(positions, velocities, pref_velocities, radius, max_speed, dt, neighbor_dist, max_neighbors,
                        time_horizon, mask, obstacles, time_horizon_obst, precision):
     """`orca_step` for a ``precision`` other than float64: checks it is "float32", checks the arguments as
@@ -1370,12 +1375,7 @@ def _orca_step_float32(positions, velocities, pref_velocities, radius, max_speed
         vel = _as_float_array(velocities, "velocities", np.float32)
         pref = _as_float_array(pref_velocities, "pref_velocities", np.float32)
         shape = pos.shape
-        if len(shape) < 2 or shape[-1] != 2:
-            raise ValueError(f"positions must have shape (..., N, 2), got {shape}")
-        if vel.shape != shape:
-            raise ValueError(f"velocities must have the shape of positions {shape}, got {vel.shape}")
-        if pref.shape != shape:
-            raise ValueError(f"pref_velocities must have the shape of positions {shape}, got {pref.shape}")
+        _check_shapes(shape, vel, pref)
         rad, rad_val = _agent_param(radius, "radius", shape, np.float32)
         spd, spd_val = _agent_param(max_speed, "max_speed", shape, np.float32)
     dt = _float32(_nonneg_float(dt, "dt", True), "dt", True)

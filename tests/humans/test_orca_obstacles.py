@@ -256,19 +256,26 @@ def _pyrvo_run(polys, pos0, goals, params, steps):
     return sim, np.array(P), np.array(V), np.array(PV), np.array(VN)
 
 
+_RANDOM_MAP_PARAMS = (0.25, 5.0, 10, 3.0, 2.0, 0.3, 1.2)
+"""dt, neighbor_dist, max_neighbors, time_horizon, time_horizon_obst, radius, max_speed of the random-map runs."""
+
+
+def _random_map_run(seed: int):
+    """(polygons, params, `_pyrvo_run` of 40 agents for 40 steps) on a fresh 16 m random map of `seed`."""
+    rng = np.random.default_rng(seed)
+    side, n, params = 16.0, 40, _RANDOM_MAP_PARAMS
+    polys = _random_map(rng, side)
+    pos0 = _random_points(rng, n, side, polys, params[5])
+    goals = _random_points(rng, n, side, polys, params[5])
+    return polys, params, _pyrvo_run(polys, pos0, goals, params, 40)
+
+
 @needs_pyrvo
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_random_maps_against_pyrvo(seed):
     """Fresh maps and crowds: the processed obstacles (edge splitting included) are RVO2's vertex for vertex, and
     one-step replays of a 40-step pyrvo run agree within 2e-5 m/s at the 99.9th percentile."""
-    rng = np.random.default_rng(seed)
-    side = 16.0
-    polys = _random_map(rng, side)
-    n = 40
-    params = (0.25, 5.0, 10, 3.0, 2.0, 0.3, 1.2)
-    pos0 = _random_points(rng, n, side, polys, params[5])
-    goals = _random_points(rng, n, side, polys, params[5])
-    sim, P, V, PV, VN = _pyrvo_run(polys, pos0, goals, params, 40)
+    polys, params, (sim, P, V, PV, VN) = _random_map_run(seed)
     # The obstacle list after processObstacles, in RVO2's numbering.
     m = build_obstacles(polys)
     count = int(m.count[0])
@@ -296,14 +303,7 @@ def test_random_maps_against_pyrvo(seed):
 def test_random_maps_against_pyrvo_float32(seed):
     """As above with precision="float32": the processed obstacles are RVO2's bit for bit (split points included),
     and so is every one-step replay (measured over seeds 0-7: no agent-step differs)."""
-    rng = np.random.default_rng(seed)
-    side = 16.0
-    polys = _random_map(rng, side)
-    n = 40
-    params = (0.25, 5.0, 10, 3.0, 2.0, 0.3, 1.2)
-    pos0 = _random_points(rng, n, side, polys, params[5])
-    goals = _random_points(rng, n, side, polys, params[5])
-    sim, P, V, PV, VN = _pyrvo_run(polys, pos0, goals, params, 40)
+    polys, params, (sim, P, V, PV, VN) = _random_map_run(seed)
     m = build_obstacles(polys, precision="float32")
     assert m.point.dtype == m.direction.dtype == m.node_edge.dtype == np.float32
     count = int(m.count[0])
