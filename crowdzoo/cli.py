@@ -425,7 +425,8 @@ def cmd_train(args) -> int:
 
     only_hicrowd = [f for f, v in (("--algo", args.algo), ("--lambda-f", args.lambda_f), ("--recipe", args.recipe),
                                    ("--prior", args.prior),
-                                   ("--prior-anchor", args.prior_anchor), ("--cost", args.cost),
+                                   ("--prior-anchor", args.prior_anchor), ("--hold", args.hold),
+                                   ("--cost", args.cost),
                                    *((flag, getattr(args, dest)) for dest, flag in _COST_FLAGS.items()))
                     if v is not None]
     if args.method != "hicrowd" and only_hicrowd:
@@ -599,6 +600,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "ahead towards it (carrot), on the space-time planner's point (plan), or from scratch (none)")
     t.add_argument("--prior-anchor", type=float, default=None, metavar="W",
                    help="hicrowd SAC: weight (per m^2) of an L2 pull of the follow point towards the prior's (default 0)")
+    t.add_argument("--hold", default=None, choices=["point", "residual"],
+                   help="hicrowd SAC: what a decision holds for its 10 control steps: the follow point (default) or, "
+                        "with --prior plan, its offset from the plan prior, replanned every step")
     _add_cost(t, "hicrowd: ")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=cmd_train)

@@ -150,6 +150,10 @@ FOLLOW_POINTS = ("goal", "carrot", "plan")
 """Where an MPC aims (`crowdzoo.control.follow.follow_point`): the goal (the paper's `mpc` baseline), the carrot
 1 m ahead towards it, or the space-time planner's point."""
 
+FOLLOW_HOLDS = ("point", "residual")
+"""What a HiCrowd decision holds for its control steps (`crowdzoo.control.follow`, "What is held"): the follow
+point fixed in the world (the paper's), or the actor's offset from the plan prior, which is replanned every step."""
+
 SAFETY_TERMS = ("all", "nearest")
 """`MPCCost.safety`: J_safe sums over every observed pedestrian (the paper's equation) or takes the nearest (the
 public HiCrowd code)."""

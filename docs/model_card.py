@@ -33,12 +33,12 @@ LABELS = {"hicrowd": "hicrowd (default SAC checkpoint)", "hicrowd-nearest": "hic
           "hicrowd-plan-time": "hicrowd (SAC, lookahead MPC, plan prior + anchor, time-disjoint curve slice)"}
 
 
-def _which_episodes(n: int, dataset: str) -> str:
-    """"all 500" or, for a run on the first n episodes of the test split, "the first 50 of the 500"."""
+def _which_episodes(n: int, dataset: str, split: str = "test") -> str:
+    """"all 500" or, for a run on the first n episodes of the split, "the first 50 of the 500"."""
     from crowdzoo.scenarios import get_episodes
 
     try:
-        total = len(get_episodes(dataset, "test"))
+        total = len(get_episodes(dataset, split))
     except (OSError, ValueError):  # ETH-UCY without its data: the count as recorded
         return f"all {n}"
     return f"all {n}" if n >= total else f"the first {n} of the {total}"
@@ -83,7 +83,7 @@ def scaffold_command(opts: dict) -> str:
         transitions=int(opts["transitions"]), seed=int(opts["seed"]),
         num_envs=None if opts.get("num_envs") in (None, 4 if opts["algo"] == "sac" else 16) else int(opts["num_envs"]),
         eval_episodes=int(opts.get("eval_episodes", d.eval_episodes)), recipe=opts.get("recipe", d.recipe),
-        prior=opts.get("prior"), prior_anchor=opts.get("prior_anchor"),
+        prior=opts.get("prior"), prior_anchor=opts.get("prior_anchor"), hold=opts.get("hold"),
         cost=mpc_cost(opts["cost"]) if opts.get("cost") else None, backend=opts.get("backend", d.backend))
     return command_line(raw, raw.resolved())
 
@@ -151,13 +151,18 @@ def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str],
     text = model_card(summary, curve, title=title, status=f"**Status: {status}**", image=f"{Path(name).name}_curve.png",
                       command=f"{env}{summary['command']}")
     ev = json.loads(eval_json.read_text())
+    split = ev.get("split", "test")
+    folder = REPO / "docs" / "results" / ("val" if split == "val" else "")
+    out = f"docs/results/{'val/' if split == 'val' else ''}NAME_{ds}_{st}.json"
     lines = [
         f"Shipped with `python docs/model_card.py --run {run} --name {name} --eval {eval_json}`: this card, "
         f"`{name}.pt` (the run's policy.pt) and `{name}_curve.png`/`.json`.",
         "",
-        f"## Evaluation ({_which_episodes(ev['episodes'], ds)} {words} test episodes, {st}, kinematic backend)",
+        f"## Evaluation ({_which_episodes(ev['episodes'], ds, split)} {words} {split} episodes, {st}, kinematic "
+        "backend)",
         "",
-        f"`{env}crowdzoo eval --policy NAME --dataset {ds} --setting {st} --json docs/results/NAME_{ds}_{st}.json` "
+        f"`{env}crowdzoo eval --policy NAME --dataset {ds} --setting {st}{' --split val' if split == 'val' else ''} "
+        f"--json {out}` "
         f"(this one: `--policy hicrowd --checkpoint policies/hicrowd/{name}.pt`)",
         "",
         "| Method | SR | CR | TR | NT | PL | MP | FF |",
@@ -165,7 +170,7 @@ def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str],
         _row("hicrowd (this)", ev["metrics"]),
     ]
     for method in compare:
-        path = REPO / "docs" / "results" / f"{method}_{ds}_{st}.json"
+        path = folder / f"{method}_{ds}_{st}.json"
         if path.is_file():
             lines.append(_row(LABELS.get(method, method), json.loads(path.read_text())["metrics"]))
     return text + "\n" + "\n".join(lines) + "\n"
@@ -175,7 +180,8 @@ def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--run", required=True, type=Path, help="the training run folder (what crowdzoo train wrote)")
     p.add_argument("--name", required=True, help="file stem under policies/hicrowd/ (e.g. synthetic_online_ppo)")
-    p.add_argument("--eval", required=True, type=Path, help="crowdzoo eval --json of this checkpoint")
+    p.add_argument("--eval", required=True, type=Path, help="crowdzoo eval --json of this checkpoint: on test for "
+                   "a shipped checkpoint, on val (--split val) for one that is not shipped, whose card compares on val")
     p.add_argument("--status", required=True, help="the card's first paragraph: what it is and how good")
     p.add_argument("--title-extra", default="", help="appended to the title, e.g. ', nearest-pedestrian MPC'")
     p.add_argument("--compare", nargs="*", default=["hicrowd", "mpc", "mpc-nearest", "orca", "straight"])

@@ -25,6 +25,15 @@ from the goal (which is fixed for the episode)::
 with θ the world heading (observation entries cos θ, sin θ). This equals f_world = p_0 + R(θ_0) f converted
 back with p_k, θ_k, and it needs the observation only, so it runs on a real robot too.
 
+What is held (`FOLLOW_HOLDS`, an actor's ``"hold"``):
+
+* ``"point"``: the follow point itself, as above (the paper's: the high-level action is a point the MPC tracks);
+* ``"residual"``: the actor's offset from its prior's point, f − p_0, fixed in the world orientation, while the prior
+  is recomputed at every control step: f_k = p_k + R(θ_k)ᵀ R(θ_0)(f_0 − p_0). The same two functions do it with
+  the prior's point as the ``reference`` in place of the goal. A zero residual then drives as the MPC aimed at a
+  plan recomputed every step (as `mpc-plan` does, there with a 1 s follow time), where a held point goes up to 1 s
+  stale among moving pedestrians (`docs/experiments.md`, "Holding the residual").
+
 Maps: the range scan
 --------------------
 On a map the observation carries a range scan after its usual layout, ``obs[..., 6 + 5K : 6 + 5K + beams]``:
@@ -151,29 +160,33 @@ def _heading(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return obs[:, 2].astype(np.float64), obs[:, 3].astype(np.float64)
 
 
-def hold_follow_point(obs: np.ndarray, follow_point: np.ndarray) -> np.ndarray:
+def hold_follow_point(obs: np.ndarray, follow_point: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
     """The world-frame anchor of a follow point chosen at observation `obs`.
 
     Args:
         obs: (B, 6 + 5K) robot observations at decision time (`crowdzoo.core.observation`).
         follow_point: (B, 2) follow points in that robot frame (m).
+        reference: (B, 2) robot-frame points (m) the anchor is taken from: default the goal (the point is held
+            fixed in the world); the prior's point holds the residual instead (``"residual"``, module docstring).
 
     Returns:
-        (B, 2) the follow point's world-frame offset from the goal (m), R(θ)(f − g).
+        (B, 2) the follow point's world-frame offset from the reference (m), R(θ)(f − r).
     """
     obs = np.asarray(obs)
     f = np.asarray(follow_point, dtype=np.float64)
     c, s = _heading(obs)
-    d = f - obs[:, 4:6].astype(np.float64)
+    r = obs[:, 4:6] if reference is None else reference
+    d = f - np.asarray(r, dtype=np.float64)
     return np.stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1]], axis=-1)
 
 
-def held_follow_point(obs: np.ndarray, anchor: np.ndarray) -> np.ndarray:
-    """The held follow point in the robot frame of `obs`. obs: (B, 6 + 5K); anchor: (B, 2) m -> (B, 2) m."""
+def held_follow_point(obs: np.ndarray, anchor: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
+    """The held follow point in the robot frame of `obs`: the `reference` point of this step (default the goal)
+    plus the anchor turned into this robot frame. obs: (B, 6 + 5K); anchor, reference: (B, 2) m -> (B, 2) m."""
     obs = np.asarray(obs)
     a = np.asarray(anchor, dtype=np.float64)
     c, s = _heading(obs)
-    g = obs[:, 4:6].astype(np.float64)
+    g = np.asarray(obs[:, 4:6] if reference is None else reference, dtype=np.float64)
     return np.stack([g[:, 0] + c * a[:, 0] + s * a[:, 1], g[:, 1] - s * a[:, 0] + c * a[:, 1]], axis=-1)
 
 

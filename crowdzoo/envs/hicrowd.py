@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from crowdzoo.config import MPCCost, mpc_cost
+from crowdzoo.config import FOLLOW_HOLDS, MPCCost, mpc_cost
 from crowdzoo.control.follow import (PLAN_FEATURES, follow_term, held_follow_point, hold_follow_point, mpc_control,
-                                     with_plan)
+                                     plan_prior_point)
 from crowdzoo.control.mpc import SamplingMPC
 from crowdzoo.control.planner import PlannerConfig, SpaceTimePlanner
 from crowdzoo.envs.vector import CrowdVectorEnv
@@ -36,7 +36,9 @@ class HiCrowdDecisionEnv(CrowdVectorEnv):
     Each step is one high-level decision of HiCrowd: the action is a follow point; the env then runs
     `MPCConfig.steps_per_decision` (10) control steps in which `SamplingMPC.solve` tracks that point (held
     fixed in the world, see the module docstring) among the observed pedestrians, warm-started from the robot's
-    current control. An env whose episode ends inside a decision stops there (the others go on).
+    current control. With ``hold="residual"`` the follow point's offset from the plan prior is held instead and the
+    prior is planned again before every control step (`crowdzoo.control.follow`, "What is held"). An env whose
+    episode ends inside a decision stops there (the others go on).
 
     ## Action Space
     Box(−r_obs, r_obs, (2,)) float32 per env: the follow point (f_x forward, f_y left) in the robot frame, in
@@ -87,14 +89,20 @@ class HiCrowdDecisionEnv(CrowdVectorEnv):
     `crowdzoo.vector_env` (dataset, human_policy, split, episodes, config, ...); λ_f is
     `config.reward.lambda_follow`. `cost` is the MPC's safety cost (an `MPCCost` or a preset name of
     `crowdzoo.config.MPC_COSTS`; default the paper's). `planner` (default None) appends the plan prior's point to
-    the observations.
+    the observations. `hold` (one of `crowdzoo.config.FOLLOW_HOLDS`, default "point", the paper's) is what a
+    decision holds; "residual" needs `planner`.
     `make_hicrowd_env` takes HiCrowd's `setting` and `lambda_follow` directly.
 
     ## Version History
     - v0: initial release.
     """
 
-    def __init__(self, num_envs: int = 8, *, cost: MPCCost | str | None = None, planner=None, **options: Any):
+    def __init__(self, num_envs: int = 8, *, cost: MPCCost | str | None = None, planner=None, hold: str = "point",
+                 **options: Any):
+        if hold not in FOLLOW_HOLDS:
+            raise ValueError(f"unknown hold {hold!r}; valid holds are {list(FOLLOW_HOLDS)}")
+        if hold == "residual" and planner is None:
+            raise ValueError("hold='residual' holds the offset from the plan prior: pass planner= too")
         super().__init__(num_envs, **options)
         cfg = self.config
         r = float(cfg.world.observation_radius)
@@ -116,13 +124,22 @@ class HiCrowdDecisionEnv(CrowdVectorEnv):
             D = self.single_observation_space.shape[0] + PLAN_FEATURES
             self.single_observation_space = spaces.Box(-np.inf, np.inf, (D,), np.float32)
             self.observation_space = spaces.Box(-np.inf, np.inf, (self.num_envs, D), np.float32)
+        self.hold = hold
+        """What a decision holds (`crowdzoo.config.FOLLOW_HOLDS`)."""
         self._obs: np.ndarray | None = None
+        self._plan = np.zeros((self.num_envs, PLAN_FEATURES))
 
-    def _out(self, obs: np.ndarray) -> np.ndarray:
-        """What the env returns for robot observations `obs`: themselves, or with the plan prior's point appended."""
+    def _prior(self, obs: np.ndarray) -> np.ndarray:
+        """The plan prior's follow points (B, 2) (m, robot frame) of robot observations `obs`."""
+        return plan_prior_point(obs, self.planner, self.follow_bound)
+
+    def _out(self, obs: np.ndarray, rows=slice(None)) -> np.ndarray:
+        """What the env returns for robot observations `obs` of env `rows`: themselves, or with the plan prior's
+        point appended (as `crowdzoo.control.follow.with_plan`, kept for the decision in `_plan`)."""
         if self.planner is None:
             return obs
-        return with_plan(obs, self.planner, self.follow_bound)
+        self._plan[rows] = self._prior(obs)
+        return np.concatenate([np.asarray(obs, np.float32), self._plan[rows].astype(np.float32)], axis=1)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, infos = super().reset(seed=seed, options=options)
@@ -145,7 +162,8 @@ class HiCrowdDecisionEnv(CrowdVectorEnv):
         cfg, w = self.config, self.world
         rc = cfg.reward
         obs = self._obs
-        anchor = hold_follow_point(obs, a)
+        residual = self.hold == "residual"
+        anchor = hold_follow_point(obs, a, self._plan if residual else None)
 
         terms = {k: np.zeros(B) for k in REWARD_TERMS}
         goal = np.zeros(B, bool)
@@ -154,12 +172,15 @@ class HiCrowdDecisionEnv(CrowdVectorEnv):
         steps = np.zeros(B, np.int64)
         path = np.zeros(B)
         min_d = w.min_human_distance()
-        for _ in range(cfg.mpc.steps_per_decision):
+        for k in range(cfg.mpc.steps_per_decision):
             live = np.flatnonzero(~w.done)
             if live.size == 0:
                 break
             control = np.zeros((B, 2))
-            control[live] = mpc_control(self.mpc, obs[live], held_follow_point(obs[live], anchor[live]))
+            ref = None
+            if residual:  # the decision's own plan first, then one planned for each step
+                ref = self._plan[live] if k == 0 else self._prior(obs[live])
+            control[live] = mpc_control(self.mpc, obs[live], held_follow_point(obs[live], anchor[live], ref))
             ev = w.step(control)
             obs, _ = w.observe()
             act = ev.active
@@ -202,7 +223,7 @@ class HiCrowdDecisionEnv(CrowdVectorEnv):
         obs = self.world.observe()[0]
         if self.planner is None:
             return obs, obs
-        out[ids] = self._out(obs[ids])
+        out[ids] = self._out(obs[ids], ids)
         return obs, out
 
 
@@ -213,10 +234,11 @@ def make_hicrowd_env(
     lambda_follow: float | None = None,
     cost: MPCCost | str | None = None,
     planner=None,
+    hold: str = "point",
     **options: Any,
 ) -> HiCrowdDecisionEnv:
     """A `HiCrowdDecisionEnv` for HiCrowd's `setting` ("online": ORCA pedestrians, "offline": replay) with
-    λ_f = `lambda_follow` (default: the config's); `cost` and `planner` as `HiCrowdDecisionEnv`. Other options as
+    λ_f = `lambda_follow` (default: the config's); `cost`, `planner` and `hold` as `HiCrowdDecisionEnv`. Other options as
     `crowdzoo.vector_env`."""
     if setting not in SETTINGS:
         raise ValueError(f"unknown setting {setting!r}; valid settings are {sorted(SETTINGS)}")
@@ -230,5 +252,5 @@ def make_hicrowd_env(
         if not np.isfinite(lf):
             raise ValueError(f"lambda_follow must be finite, got {lambda_follow}")
         config = config.replace(reward=config.reward.replace(lambda_follow=lf))
-    return HiCrowdDecisionEnv(num_envs, cost=cost, planner=planner, human_policy=SETTINGS[setting], config=config,
-                              **options)
+    return HiCrowdDecisionEnv(num_envs, cost=cost, planner=planner, hold=hold, human_policy=SETTINGS[setting],
+                              config=config, **options)

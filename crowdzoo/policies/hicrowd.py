@@ -19,6 +19,8 @@ aims 1 m ahead towards the goal instead, so that the MPC drives through it (`CAR
 where the space-time planner (`crowdzoo.control.planner`) has the robot in 2 s, on a path that stays clear of
 the observed pedestrians' constant-velocity predictions for 3 s; that actor takes the robot observation with the
 plan's point appended (`with_plan`), which the policy computes itself, once per decision, as the training env does.
+An actor spec's ``"hold"`` (`crowdzoo.config.FOLLOW_HOLDS`, default "point") says what a decision holds: the follow
+point, or (``"residual"``, plan prior only) its offset from the plan prior, which is then planned again every step.
 """
 
 from __future__ import annotations
@@ -27,9 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from crowdzoo.config import DEFAULT, Config, MPCCost, mpc_cost
+from crowdzoo.config import DEFAULT, FOLLOW_HOLDS, Config, MPCCost, mpc_cost
 from crowdzoo.control.follow import (CARROT_DISTANCE, PLAN_FEATURES, goal_prior_point, held_follow_point,
-                                     hold_follow_point, mpc_control, with_plan)
+                                     hold_follow_point, mpc_control, plan_prior_point, with_plan)
 from crowdzoo.control.mpc import SamplingMPC
 from crowdzoo.core.observation import observation_dim
 from crowdzoo.humans import SETTINGS
@@ -115,6 +117,10 @@ def check_actor_spec(spec: dict) -> dict:
         raise ValueError(f"actor_spec prior must be one of {PRIORS}, got {spec.get('prior')!r}")
     if spec.get("prior") == "plan":
         planner_config(spec)
+    if spec.get("hold", "point") not in FOLLOW_HOLDS:
+        raise ValueError(f"actor_spec hold must be one of {FOLLOW_HOLDS}, got {spec.get('hold')!r}")
+    if spec.get("hold") == "residual" and spec.get("prior") != "plan":
+        raise ValueError("actor_spec hold 'residual' needs the plan prior (prior 'plan')")
     return spec
 
 
@@ -182,13 +188,15 @@ class HiCrowdPolicy:
         actor, actor_spec: an in-memory actor (from `build_actor`) instead of a checkpoint (used in training).
         cost: the MPC's safety cost (an `MPCCost` or a preset name of `crowdzoo.config.MPC_COSTS`); default: the
             one recorded in the checkpoint (the paper's for an in-memory actor).
+        hold: what a decision holds (`crowdzoo.config.FOLLOW_HOLDS`); default: the actor spec's ("point" where it
+            names none). Another value than the one it was trained with is an ablation.
     """
 
     name = "hicrowd"
 
     def __init__(self, checkpoint=None, dataset: str = "synthetic", setting: str = "online", *,
                  config: Config = DEFAULT, actor=None, actor_spec: dict | None = None,
-                 cost: MPCCost | str | None = None):
+                 cost: MPCCost | str | None = None, hold: str | None = None):
         if setting not in SETTINGS:
             raise ValueError(f"unknown setting {setting!r}; valid settings are {sorted(SETTINGS)}")
         self.config = config
@@ -239,6 +247,12 @@ class HiCrowdPolicy:
         self.cost = mpc_cost(cost)
         """The MPC's safety cost (`MPCCost`)."""
         self.mpc = SamplingMPC(config.mpc, config.robot, config.world.dt, cost=self.cost)
+        self.hold = self.spec.get("hold", "point") if hold is None else hold
+        """What a decision holds (`crowdzoo.config.FOLLOW_HOLDS`)."""
+        if self.hold not in FOLLOW_HOLDS:
+            raise ValueError(f"unknown hold {self.hold!r}; valid holds are {list(FOLLOW_HOLDS)}")
+        if self.hold == "residual" and self.planner is None:
+            raise ValueError("hold 'residual' needs an actor with the plan prior")
         self.period = int(config.mpc.steps_per_decision)
         self._count = np.zeros(0, np.int64)
         self._anchor = np.zeros((0, 2))
@@ -276,7 +290,14 @@ class HiCrowdPolicy:
         B = obs.shape[0]
         self._ensure(B)
         new = np.flatnonzero(self._count % self.period == 0)
-        if new.size:
+        ref = None
+        if self.hold == "residual":  # the plan prior of every step: the reference the residual is held on
+            ref = plan_prior_point(obs, self.planner, float(self.spec["bound"]))
+            if new.size:
+                x = np.concatenate([obs[new], ref[new].astype(np.float32)], axis=1)  # = with_plan(obs[new])
+                self._anchor[new] = hold_follow_point(obs[new], actor_follow_points(self.actor, self.spec, x),
+                                                      ref[new])
+        elif new.size:
             self._anchor[new] = hold_follow_point(obs[new], self.follow_points(obs[new]))
         self._count += 1
-        return mpc_control(self.mpc, obs, held_follow_point(obs, self._anchor))
+        return mpc_control(self.mpc, obs, held_follow_point(obs, self._anchor, ref))

@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from crowdzoo.config import DEFAULT, MPC_COSTS, Config, MPCCost, mpc_cost
+from crowdzoo.config import DEFAULT, FOLLOW_HOLDS, MPC_COSTS, Config, MPCCost, mpc_cost
 from crowdzoo.envs.hicrowd import SETTINGS, make_hicrowd_env
 from crowdzoo.policies.hicrowd import CHECKPOINT_KIND, HiCrowdPolicy, actor_state, build_actor
 from crowdzoo.train import scaffold
@@ -37,8 +37,8 @@ from crowdzoo.train import scaffold
 ALGOS = ("sac", "ppo")
 
 RECIPES: dict[str, dict] = {
-    "recommended": {"prior": "plan", "prior_anchor": 1.0, "cost": "lookahead"},
-    "paper": {"prior": "goal", "prior_anchor": 0.0, "cost": "paper"},
+    "recommended": {"prior": "plan", "prior_anchor": 1.0, "cost": "lookahead", "hold": "point"},
+    "paper": {"prior": "goal", "prior_anchor": 0.0, "cost": "paper", "hold": "point"},
 }
 """Named HiCrowd recipes (``crowdzoo train hicrowd --recipe NAME``; single flags override their fields).
 ``recommended``: the best recipe on the validation split, the residual on the space-time plan prior anchored to it
@@ -113,6 +113,9 @@ class HiCrowdTrainOptions:
     """SAC with a prior (default: the recipe's): weight w (per m²) of an L2 anchor w · mean ‖f(s) − p(s)‖² between the deterministic follow
     point and the prior's, added to SAC's actor loss on each actor minibatch (the critics and α are untouched);
     0 is plain SAC. It keeps a good prior from being unlearned against critics fitted on random follow points."""
+    hold: str | None = None
+    """What a decision holds for its control steps (`crowdzoo.config.FOLLOW_HOLDS`; default: the recipe's): the
+    follow point ("point") or, with the plan prior, its offset from the prior replanned every step ("residual")."""
     cost: MPCCost | None = None
     """The MPC's safety cost in training (`crowdzoo.config.MPCCost`; default: the recipe's), recorded in the
     checkpoint for deployment."""
@@ -141,6 +144,7 @@ class HiCrowdTrainOptions:
             o.prior_anchor = 0.0 if o.prior == "none" else recipe["prior_anchor"]
         o.prior_anchor = float(o.prior_anchor)
         o.cost = mpc_cost(recipe["cost"] if o.cost is None else o.cost)
+        o.hold = recipe["hold"] if o.hold is None else o.hold
         cfg = o.config
         if o.lambda_follow is not None:
             cfg = cfg.replace(reward=cfg.reward.replace(lambda_follow=float(o.lambda_follow)))
@@ -178,6 +182,10 @@ class HiCrowdTrainOptions:
             raise ValueError("prior_anchor needs --algo sac and a prior (goal, carrot or plan) to anchor to")
         if o.algo == "ppo":
             o.prior = "none"
+        if o.hold not in FOLLOW_HOLDS:
+            raise ValueError(f"unknown hold {o.hold!r}; valid holds are {list(FOLLOW_HOLDS)}")
+        if o.hold == "residual" and o.prior != "plan":
+            raise ValueError("hold 'residual' holds the offset from the plan prior: it needs --algo sac --prior plan")
         return o
 
 
@@ -206,7 +214,7 @@ def cost_flags(record, default: str = "paper") -> list[tuple[str, object]]:
 
 
 CLI_FIELDS = ("algo", "dataset", "setting", "lambda_follow", "transitions", "seed", "num_envs", "out",
-              "eval_episodes", "data_dir", "backend", "quiet", "recipe", "prior", "prior_anchor", "cost")
+              "eval_episodes", "data_dir", "backend", "quiet", "recipe", "prior", "prior_anchor", "hold", "cost")
 """`HiCrowdTrainOptions` fields the command line sets; the others are set in code only."""
 
 
@@ -236,6 +244,8 @@ def command_line(raw: HiCrowdTrainOptions, o: HiCrowdTrainOptions) -> str:
         flags.append(("--prior", o.prior))
     if o.prior_anchor != base.prior_anchor:
         flags.append(("--prior-anchor", float(o.prior_anchor)))
+    if o.hold != base.hold:
+        flags.append(("--hold", o.hold))
     flags += cost_flags(o.cost, default=base.cost.preset or "paper")
     if o.data_dir is not None:
         flags.append(("--data-dir", str(o.data_dir)))
@@ -298,6 +308,9 @@ def _actor(opts: dict) -> str:
     if w > 0:
         text += (f"; anchored to the prior (`--prior-anchor {w:g}`): SAC's actor loss gains "
                  f"{w:g} · mean ‖f − p‖² (m²) over each minibatch")
+    if opts.get("hold") == "residual":
+        text += ("; the residual f − p is held for the decision (`--hold residual`) while p is planned again "
+                 "before every control step")
     return text
 
 
@@ -351,12 +364,13 @@ def _train_env(o: HiCrowdTrainOptions, episodes):
     """The decision env of the training episodes."""
     return make_hicrowd_env(o.num_envs, episodes=episodes, setting=o.setting, cost=o.cost, config=o.config,
                             backend=o.backend, max_humans_observed=o.config.world.max_humans_observed,
-                            planner=_planner(o))
+                            planner=_planner(o), hold=o.hold)
 
 
 def _actor_spec(o: HiCrowdTrainOptions, env, output: str, activation: str) -> dict:
     spec = {"obs_dim": int(env.single_observation_space.shape[0]), "hidden": [int(h) for h in o.hidden],
-            "activation": activation, "output": output, "bound": float(env.follow_bound), "prior": o.prior}
+            "activation": activation, "output": output, "bound": float(env.follow_bound), "prior": o.prior,
+            "hold": env.hold}
     if env.planner is not None:  # the planner whose point the observations carry
         spec["planner"] = env.planner.config.to_dict()
     return spec
@@ -689,6 +703,8 @@ def options_from_args(args) -> HiCrowdTrainOptions:
         o.prior = args.prior
     if getattr(args, "prior_anchor", None) is not None:
         o.prior_anchor = float(args.prior_anchor)
+    if getattr(args, "hold", None) is not None:
+        o.hold = args.hold
     if getattr(args, "mpc_cost", None) is not None:  # the CLI resolves --cost and its field flags to an MPCCost
         o.cost = mpc_cost(args.mpc_cost)
     return o

@@ -431,3 +431,66 @@ def test_untrained_plan_prior_actor_aims_at_the_plan_and_deploys_as_trained(tmp_
                           {"actor_spec": {k: v for k, v in spec.items() if k != "planner"}}, kind="hicrowd")
     with pytest.raises(ValueError, match=r"noplanner\.pt.*planner"):
         HiCrowdPolicy(checkpoint=bad)
+
+
+def test_residual_hold_replans_the_prior_every_control_step():
+    """hold="residual": a decision holds the actor's offset from the plan prior, and the prior is planned again
+    before each control step. A zero offset therefore drives as the MPC aimed at a plan recomputed every step
+    (`MPCPolicy(follow="plan")` with the same planner), where a held point (the default) drives elsewhere; the
+    deployable policy reproduces the decision env."""
+    from crowdzoo.control.planner import PlannerConfig
+    from crowdzoo.policies.mpc_policy import MPCPolicy
+
+    ep = crowd_episode()
+    opts = EnvOptions(human_policy="replay")
+
+    def decisions(hold):
+        env = make_hicrowd_env(1, setting="offline", episodes=[ep], planner=PlannerConfig(), hold=hold,
+                               cost="lookahead")
+        o, _ = env.reset(options={"episodes": [0]})
+        poses = []
+        for _ in range(3):
+            o, *_ = env.step(o[:, -2:])  # the prior's own point: a zero residual (to float32)
+            poses.append(env.world.robot_pose.copy())
+        return np.concatenate(poses)
+
+    world = opts.make_world(1)
+    world.reset([ep])
+    mpc = MPCPolicy(follow="plan", cost="lookahead", planner=PlannerConfig())
+    poses = []
+    for k in range(3 * STEPS):
+        world.step(mpc.act(world.observe()[0]))
+        if k % STEPS == STEPS - 1:
+            poses.append(world.robot_pose.copy())
+    replanned = np.concatenate(poses)
+    np.testing.assert_allclose(decisions("residual"), replanned, atol=1e-5)
+    assert np.abs(decisions("point") - replanned).max() > 1e-3
+
+    net, spec = _plan_actor(seed=4)
+    spec = {**spec, "hold": "residual"}
+    env = make_hicrowd_env(1, setting="offline", episodes=[ep], planner=PlannerConfig(), hold="residual")
+    o, _ = env.reset(options={"episodes": [0]})
+    for _ in range(2):
+        o, *_ = env.step(actor_follow_points(net, spec, o))
+    pol = HiCrowdPolicy(actor=net, actor_spec=spec)
+    assert pol.hold == "residual"
+    world.reset([ep])
+    pol.reset()
+    for _ in range(2 * STEPS):
+        world.step(pol.act(world.observe()[0]))
+    np.testing.assert_array_equal(world.robot_pose, env.world.robot_pose)
+
+
+def test_residual_hold_needs_the_plan_prior():
+    from crowdzoo.control.planner import PlannerConfig
+
+    ep = crowd_episode()
+    with pytest.raises(ValueError, match="planner="):
+        make_hicrowd_env(1, setting="offline", episodes=[ep], hold="residual")
+    with pytest.raises(ValueError, match=r"valid holds are \['point', 'residual'\]"):
+        make_hicrowd_env(1, setting="offline", episodes=[ep], planner=PlannerConfig(), hold="prior")
+    net, spec = _random_actor(1)
+    with pytest.raises(ValueError, match="plan prior"):
+        HiCrowdPolicy(actor=net, actor_spec={**spec, "hold": "residual"})
+    with pytest.raises(ValueError, match="needs an actor with the plan prior"):
+        HiCrowdPolicy(actor=net, actor_spec=spec, hold="residual")

@@ -420,8 +420,8 @@ def test_cli_train_runs(tmp_path, capsys):
     from crowdzoo.paths import policies_dir
 
     assert main(["train", "hicrowd", "--transitions", "8", "--out", str(policies_dir() / "hicrowd" / "x")]) == 2
-    err = capsys.readouterr().err
-    assert "inside the shipped policies folder" in err and len(err.strip().splitlines()) == 1
+    err = [line for line in capsys.readouterr().err.splitlines() if "compiling numba kernels" not in line]
+    assert len(err) == 1 and "inside the shipped policies folder" in err[0]  # beside the first-run notice, if any
     assert not (policies_dir() / "hicrowd" / "x").exists()
 
 
@@ -606,6 +606,13 @@ def test_the_default_command_trains_the_recommended_recipe_and_paper_is_one_flag
     assert (ppo.prior, ppo.prior_anchor, ppo.cost) == ("none", 0.0, MPC_COSTS[RECIPES["recommended"]["cost"]])
     with pytest.raises(ValueError, match="valid recipes"):
         HiCrowdTrainOptions(recipe="best").resolved()
+    assert rec.hold == "point" and paper.hold == "point"
+    held = HiCrowdTrainOptions(hold="residual")
+    assert command_line(held, held.resolved()).endswith("--hold residual")
+    with pytest.raises(ValueError, match="--prior plan"):
+        HiCrowdTrainOptions(recipe="paper", hold="residual").resolved()
+    with pytest.raises(ValueError, match="valid holds"):
+        HiCrowdTrainOptions(hold="world").resolved()
 
 
 def test_seeds_run_side_by_side_on_ray_as_they_would_alone(tmp_path):
