@@ -61,4 +61,11 @@ def test_records_equal_the_committed_results(request, dataset, setting):
     result = evaluate(SARLPolicy(dataset=dataset, setting=setting), episodes, human_policy=SETTINGS[setting],
                       num_envs=n)
     new = [{k: r.to_json()[k] for k in FIELDS} for r in result.records]
-    assert new == [{k: r[k] for k in FIELDS} for r in committed[:n]]
+    old = [{k: r[k] for k in FIELDS} for r in committed[:n]]
+    # outcomes and step counts exactly; lengths and distances to 1e-4: the files were written on another CPU, and
+    # torch's CPU kernels may differ there in the last bits, enough to flip a near-tied action (docs/speed.md)
+    exact = ("episode", "outcome", "steps", "stopped_steps")
+    assert [{k: r[k] for k in exact} for r in new] == [{k: r[k] for k in exact} for r in old]
+    for a, b in zip(new, old):
+        assert {k: a[k] for k in FIELDS if k not in exact} == pytest.approx(
+            {k: b[k] for k in FIELDS if k not in exact}, rel=1e-4), a["episode"]
