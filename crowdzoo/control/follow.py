@@ -149,11 +149,16 @@ def plan_prior_point(obs: np.ndarray, planner, bound: float) -> np.ndarray:
     return np.where((status == PLANNED)[:, None], points, carrot)
 
 
+def append_plan(obs: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """Robot observations (B, 6 + 5K) with already planned prior points (B, 2) appended, (B, 6 + 5K +
+    `PLAN_FEATURES`) float32 (`with_plan` without planning again)."""
+    return np.concatenate([np.asarray(obs).astype(np.float32), np.asarray(point).astype(np.float32)], axis=1)
+
+
 def with_plan(obs: np.ndarray, planner, bound: float) -> np.ndarray:
     """Robot observations (B, 6 + 5K) with the "plan" prior's point appended, (B, 6 + 5K + `PLAN_FEATURES`)
     float32: what an actor with the "plan" prior takes (the decision env's observations with a planner)."""
-    obs = np.asarray(obs)
-    return np.concatenate([obs.astype(np.float32), plan_prior_point(obs, planner, bound).astype(np.float32)], axis=1)
+    return append_plan(obs, plan_prior_point(obs, planner, bound))
 
 
 def _heading(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -19,8 +19,8 @@ import numpy as np
 from gymnasium import spaces
 
 from crowdzoo.config import FOLLOW_HOLDS, MPCCost, mpc_cost
-from crowdzoo.control.follow import (PLAN_FEATURES, follow_term, held_follow_point, hold_follow_point, mpc_control,
-                                     plan_prior_point)
+from crowdzoo.control.follow import (PLAN_FEATURES, append_plan, follow_term, held_follow_point, hold_follow_point,
+                                     mpc_control, plan_prior_point)
 from crowdzoo.control.mpc import SamplingMPC
 from crowdzoo.control.planner import PlannerConfig, SpaceTimePlanner
 from crowdzoo.envs.vector import CrowdVectorEnv
@@ -139,7 +139,7 @@ class HiCrowdDecisionEnv(CrowdVectorEnv):
         if self.planner is None:
             return obs
         self._plan[rows] = self._prior(obs)
-        return np.concatenate([np.asarray(obs, np.float32), self._plan[rows].astype(np.float32)], axis=1)
+        return append_plan(obs, self._plan[rows])
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, infos = super().reset(seed=seed, options=options)

@@ -30,8 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from crowdzoo.config import DEFAULT, FOLLOW_HOLDS, Config, MPCCost, mpc_cost
-from crowdzoo.control.follow import (CARROT_DISTANCE, PLAN_FEATURES, goal_prior_point, held_follow_point,
-                                     hold_follow_point, mpc_control, plan_prior_point, with_plan)
+from crowdzoo.control.follow import (CARROT_DISTANCE, PLAN_FEATURES, append_plan, goal_prior_point,
+                                     held_follow_point, hold_follow_point, mpc_control, plan_prior_point)
 from crowdzoo.control.mpc import SamplingMPC
 from crowdzoo.core.observation import observation_dim
 from crowdzoo.humans import SETTINGS
@@ -271,11 +271,14 @@ class HiCrowdPolicy:
             ids = ids[ids < self._count.shape[0]]
             self._count[ids] = 0
 
-    def follow_points(self, obs: np.ndarray) -> np.ndarray:
+    def follow_points(self, obs: np.ndarray, plan: np.ndarray | None = None) -> np.ndarray:
         """The actor's deterministic follow points for robot observations `obs` (B, `obs_dim`): (B, 2) m, robot
-        frame. With the "plan" prior the planner's point is appended first (`with_plan`), as in training."""
+        frame. With the "plan" prior the planner's point is appended first (`with_plan`), as in training; `plan`
+        (B, 2) gives it where it is already planned for these observations."""
         if self.planner is not None:
-            obs = with_plan(obs, self.planner, float(self.spec["bound"]))
+            if plan is None:
+                plan = plan_prior_point(obs, self.planner, float(self.spec["bound"]))
+            obs = append_plan(obs, plan)
         return actor_follow_points(self.actor, self.spec, obs)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
@@ -290,14 +293,12 @@ class HiCrowdPolicy:
         B = obs.shape[0]
         self._ensure(B)
         new = np.flatnonzero(self._count % self.period == 0)
-        ref = None
-        if self.hold == "residual":  # the plan prior of every step: the reference the residual is held on
+        ref = None  # what the anchor is held on: the goal, or the plan prior of every step ("residual")
+        if self.hold == "residual":
             ref = plan_prior_point(obs, self.planner, float(self.spec["bound"]))
-            if new.size:
-                x = np.concatenate([obs[new], ref[new].astype(np.float32)], axis=1)  # = with_plan(obs[new])
-                self._anchor[new] = hold_follow_point(obs[new], actor_follow_points(self.actor, self.spec, x),
-                                                      ref[new])
-        elif new.size:
+        if new.size and ref is None:
             self._anchor[new] = hold_follow_point(obs[new], self.follow_points(obs[new]))
+        elif new.size:
+            self._anchor[new] = hold_follow_point(obs[new], self.follow_points(obs[new], ref[new]), ref[new])
         self._count += 1
         return mpc_control(self.mpc, obs, held_follow_point(obs, self._anchor, ref))
