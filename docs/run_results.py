@@ -9,6 +9,7 @@ methods that `docs/results.md` reports: run it after a change that may change re
 Usage::
 
     CROWDZOO_DATA=/path/to/eth_ucy MUJOCO_GL=egl python docs/run_results.py [--only SUBSTRING] [--skip-mujoco]
+        [--episodes N]
 """
 
 from __future__ import annotations
@@ -38,6 +39,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--only", default=None, help="only files whose name contains this")
     ap.add_argument("--skip-mujoco", action="store_true", help="leave out the MuJoCo-backend files")
+    ap.add_argument("--episodes", type=int, default=None,
+                    help="test episodes to run (default: the count each file records)")
     args = ap.parse_args(argv)
     repro = _reproduce()
     repro._setup_environment()
@@ -54,7 +57,8 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         out = io.StringIO()
         with contextlib.redirect_stdout(out):
-            rc = cli(repro.eval_argv(meta, int(meta.get("episodes", len(meta["records"]))), path))
+            episodes = args.episodes or int(meta.get("episodes", len(meta["records"])))
+            rc = cli(repro.eval_argv(meta, episodes, path))
         failed += rc != 0
         path.with_suffix(".txt").write_text(out.getvalue().replace(str(REPO) + "/", ""))
         print(f"{path.name}: rc {rc}, {time.perf_counter() - t0:.0f} s", flush=True)
