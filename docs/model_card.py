@@ -1,4 +1,4 @@
-"""Ship a HiCrowd training run: its model card, checkpoint and curve into policies/hicrowd/.
+"""Ship a training run: its model card, checkpoint and curve into policies/<method>/ (HiCrowd, SARL, CrowdAttn).
 
 It reads the run folder that ``crowdzoo train hicrowd`` wrote (train.json, curve.json, curve.png, policy.pt) and
 the test-set results that ``crowdzoo eval ... --json`` wrote, writes the card (the run's own card,
@@ -8,7 +8,8 @@ the curve next to it::
     python docs/model_card.py --run runs/hicrowd/synthetic_online_20250101-120000 --name synthetic_online_ppo \\
         --eval docs/results/hicrowd-ppo_synthetic_online.json --status "Trained with PPO ..."
 
-The comparison rows come from ``docs/results/<method>_<dataset>_<setting>.json`` for ``--compare``. Runs written
+``--method sarl`` or ``crowdattn`` ships a baseline's run the same way (``--keep-section "Gaps to the paper"``
+carries that section over from the card it replaces). The comparison rows come from ``docs/results/<method>_<dataset>_<setting>.json`` for ``--compare``. Runs written
 before the trainer scaffold (no ``command`` in train.json, MPC options under ``mpc_options``) still get a card:
 their command is rebuilt from the recorded options, with the cost as ``--cost NAME`` (or the nearest preset plus
 field flags). Their curves ran on episodes set aside from the train split, before the val split existed; the
@@ -129,14 +130,19 @@ def _legacy(run: Path, train: dict, curve: dict, meta: dict) -> tuple[dict, dict
     return summary, {"points": points}
 
 
-def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str], title_extra: str = "") -> str:
+def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str], title_extra: str = "",
+         method: str = "hicrowd", extra: str = "") -> str:
+    """The card of `run` shipped as policies/<method>/<name>.pt; `extra` (markdown) is appended."""
     from crowdzoo.checkpoint import load_checkpoint
     from crowdzoo.train.card import DATASET_WORDS, SETTING_WORDS, model_card
 
     summary = json.loads((run / "train.json").read_text())
     curve = json.loads((run / "curve.json").read_text())
-    _, meta = load_checkpoint(run / "policy.pt", kind="hicrowd")
-    if "command" not in summary:
+    _, meta = load_checkpoint(run / "policy.pt", kind=method)
+    if method != "hicrowd":
+        if "val" not in summary:
+            raise SystemExit(f"{run}: a {method} run from before the val split; retrain it to ship it")
+    elif "command" not in summary:
         summary, curve = _legacy(run, summary, curve, meta)
     elif "val" not in summary:  # a scaffold run from before the val split
         old = summary.get("heldout", {})
@@ -144,9 +150,12 @@ def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str],
     else:
         summary = {**summary, "command": scaffold_command(summary["options"])}
     ds, st = summary["dataset"], summary["setting"]
-    algo = summary["label"].split()[-1]
     words = DATASET_WORDS.get(ds, ds)
-    title = f"HiCrowd ({algo}), {words}, {SETTING_WORDS[st]}{title_extra}: `{name}.pt`"
+    if method == "hicrowd":
+        algo = summary["label"].split()[-1]
+        title = f"HiCrowd ({algo}), {words}, {SETTING_WORDS[st]}{title_extra}: `{name}.pt`"
+    else:
+        title = f"{summary['label']}, {words}, {SETTING_WORDS[st]}{title_extra}: `{name}.pt`"
     env = "CROWDZOO_DATA=/path/to/eth_ucy " if ds == "eth_ucy" else ""
     text = model_card(summary, curve, title=title, status=f"**Status: {status}**", image=f"{Path(name).name}_curve.png",
                       command=f"{env}{summary['command']}")
@@ -155,7 +164,8 @@ def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str],
     folder = REPO / "docs" / "results" / ("val" if split == "val" else "")
     out = f"docs/results/{'val/' if split == 'val' else ''}NAME_{ds}_{st}.json"
     lines = [
-        f"Shipped with `python docs/model_card.py --run {run} --name {name} --eval {eval_json}`: this card, "
+        f"Shipped with `python docs/model_card.py{'' if method == 'hicrowd' else ' --method ' + method} --run {run} "
+        f"--name {name} --eval {eval_json}`: this card, "
         f"`{name}.pt` (the run's policy.pt) and `{name}_curve.png`/`.json`.",
         "",
         f"## Evaluation ({_which_episodes(ev['episodes'], ds, split)} {words} {split} episodes, {st}, kinematic "
@@ -163,31 +173,56 @@ def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str],
         "",
         f"`{env}crowdzoo eval --policy NAME --dataset {ds} --setting {st}{' --split val' if split == 'val' else ''} "
         f"--json {out}` "
-        f"(this one: `--policy hicrowd --checkpoint policies/hicrowd/{name}.pt`)",
+        f"(this one: `--policy {method} --checkpoint policies/{method}/{name}.pt`)",
         "",
         "| Method | SR | CR | TR | NT | PL | MP | FF |",
         "|---|---:|---:|---:|---:|---:|---:|---:|",
-        _row("hicrowd (this)", ev["metrics"]),
+        _row(f"{method} (this)", ev["metrics"]),
     ]
-    for method in compare:
-        path = folder / f"{method}_{ds}_{st}.json"
-        if path.is_file():
-            lines.append(_row(LABELS.get(method, method), json.loads(path.read_text())["metrics"]))
-    return text + "\n" + "\n".join(lines) + "\n"
+    for other in compare:
+        path = folder / f"{other}_{ds}_{st}.json"
+        if path.is_file() and path.resolve() != eval_json.resolve():
+            lines.append(_row(LABELS.get(other, other), json.loads(path.read_text())["metrics"]))
+    return text + "\n" + "\n".join(lines) + "\n" + (f"\n{extra.strip()}\n" if extra.strip() else "")
+
+
+def section(path: Path, heading: str) -> str:
+    """The markdown section ``## <heading>`` of a card (to its next ``## `` heading), or "" if absent."""
+    if not path.is_file():
+        return ""
+    out, inside = [], False
+    for line in path.read_text().splitlines():
+        if line.startswith("## "):
+            inside = line[3:].strip() == heading
+        if inside:
+            out.append(line)
+    return "\n".join(out)
 
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--run", required=True, type=Path, help="the training run folder (what crowdzoo train wrote)")
-    p.add_argument("--name", required=True, help="file stem under policies/hicrowd/ (e.g. synthetic_online_ppo)")
+    p.add_argument("--method", default="hicrowd", choices=["hicrowd", "sarl", "crowdattn"],
+                   help="which method's run: the card and files go to policies/<method>/")
+    p.add_argument("--name", required=True, help="file stem under policies/<method>/ (e.g. synthetic_online_ppo)")
+    p.add_argument("--keep-section", action="append", default=[], metavar="HEADING",
+                   help="carry this ## section over from the card being replaced (e.g. 'Gaps to the paper')")
     p.add_argument("--eval", required=True, type=Path, help="crowdzoo eval --json of this checkpoint: on test for "
                    "a shipped checkpoint, on val (--split val) for one that is not shipped, whose card compares on val")
     p.add_argument("--status", required=True, help="the card's first paragraph: what it is and how good")
     p.add_argument("--title-extra", default="", help="appended to the title, e.g. ', nearest-pedestrian MPC'")
-    p.add_argument("--compare", nargs="*", default=["hicrowd", "mpc", "mpc-nearest", "orca", "straight"])
+    p.add_argument("--compare", nargs="*", default=None,
+                   help="result stems to compare with (default: hicrowd, mpc, mpc-nearest, orca, straight for "
+                        "HiCrowd; the method itself, mpc, orca, straight for a baseline)")
     args = p.parse_args(argv)
-    out = REPO / "policies" / "hicrowd"
-    (out / f"{args.name}.md").write_text(card(args.run, args.name, args.status, args.eval, args.compare, args.title_extra))
+    compare = args.compare if args.compare is not None else (
+        ["hicrowd", "mpc", "mpc-nearest", "orca", "straight"] if args.method == "hicrowd"
+        else [args.method, "mpc", "orca", "straight"])
+    out = REPO / "policies" / args.method
+    target = out / f"{args.name}.md"
+    extra = "\n\n".join(filter(None, (section(target, h) for h in args.keep_section)))
+    target.write_text(card(args.run, args.name, args.status, args.eval, compare, args.title_extra,
+                           method=args.method, extra=extra))
     shutil.copyfile(args.run / "policy.pt", out / f"{args.name}.pt")
     shutil.copyfile(args.run / "curve.png", out / f"{args.name}_curve.png")
     shutil.copyfile(args.run / "curve.json", out / f"{args.name}_curve.json")

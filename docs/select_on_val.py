@@ -5,7 +5,8 @@ val; the test set is evaluated once, for the shipped methods. Candidates:
 
 * every HiCrowd checkpoint under ``policies/hicrowd/`` (and ``ablations/``) on its own dataset and setting, the map
   scenarios included;
-* the six MPC presets (where the MPC aims × its cost) on every obstacle-free dataset and setting.
+* the six MPC presets (where the MPC aims × its cost) on every obstacle-free dataset and setting;
+* every SARL and CrowdAttn checkpoint under ``policies/<method>/`` (and ``ablations/``): their training seeds.
 
 Usage::
 
@@ -48,6 +49,16 @@ def candidates() -> list[tuple[str, list[str]]]:
                 out.append((f"{name}_{dataset}_{setting}",
                             ["--policy", "hicrowd", "--checkpoint", str(path.relative_to(REPO)), "--dataset",
                              dataset, "--setting", setting]))
+    for method in ("sarl", "crowdattn"):
+        for path in sorted((REPO / "policies" / method).rglob("*.pt")):
+            stem = path.stem
+            for dataset, setting in SETTINGS:
+                prefix = f"{dataset}_{setting}"
+                if stem == prefix or stem.startswith(prefix + "_"):
+                    name = method if stem == prefix else f"{method}-" + stem[len(prefix) + 1:]
+                    out.append((f"{name}_{dataset}_{setting}",
+                                ["--policy", method, "--checkpoint", str(path.relative_to(REPO)), "--dataset",
+                                 dataset, "--setting", setting]))
     return out
 
 

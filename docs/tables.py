@@ -180,7 +180,10 @@ def read_row(path: Path, hashes: dict[str, str]) -> Row | None:
     if policy in BASELINES:
         kind, name, label = "baseline", policy, BASELINES[policy]
         default = f"policies/{policy}/{dataset}_{setting}.pt"
-        if checkpoint not in (None, default):
+        seed = re.fullmatch(rf"policies/{policy}/ablations/{dataset}_{setting}_seed(\d+)\.pt", checkpoint or "")
+        if seed:
+            name, label = f"{policy}-seed{seed[1]}", f"{label}, seed {seed[1]} (not shipped)"
+        elif checkpoint not in (None, default):
             label += f" (`{checkpoint}`)"
     elif policy.startswith("mpc"):
         kind = "mpc"
@@ -394,68 +397,87 @@ def val_block(val_rows: list[Row]) -> str:
     return "\n\n".join(parts)
 
 
-def _seed_of(row: Row) -> int | None:
-    """The training seed of a HiCrowd row: "seedK" rows by name, the shipped checkpoint from its metadata."""
-    if row.name.startswith("seed"):
-        return int(row.name[4:])
-    if row.name == "recommended":
+SEED_METHODS = {"hicrowd": "HiCrowd recommended", "sarl": "SARL", "crowdattn": "CrowdAttn"}
+"""The learned methods trained with several seeds: the shipped checkpoint is the best of them on val."""
+
+
+def _shipped_name(method: str) -> str:
+    return "recommended" if method == "hicrowd" else method
+
+
+def _seed_of(row: Row, method: str = "hicrowd") -> int | None:
+    """The training seed of a row of `method`: "seedK" rows by name (HiCrowd "seedK", a baseline "sarl-seedK"),
+    the shipped checkpoint from its metadata."""
+    prefix = "seed" if method == "hicrowd" else f"{method}-seed"
+    if row.name.startswith(prefix):
+        return int(row.name[len(prefix):])
+    if row.name == _shipped_name(method):
         try:
             from crowdzoo.checkpoint import load_checkpoint
 
-            _, meta = load_checkpoint(REPO / f"policies/hicrowd/{row.dataset}_{row.setting}.pt", kind="hicrowd")
+            _, meta = load_checkpoint(REPO / f"policies/{method}/{row.dataset}_{row.setting}.pt", kind=method)
             return int(meta["seed"])
         except Exception:  # noqa: BLE001 - a checkpoint without a recorded seed has no seed row
             return None
     return None
 
 
-def seed_rows(rows: list[Row], dataset: str, setting: str) -> dict[int, Row]:
-    """{seed: row} of the recommended recipe's seeds in one setting (kinematic, paper robot), the shipped one
-    included; empty where the shipped checkpoint has no sibling seeds."""
+def seed_rows(rows: list[Row], dataset: str, setting: str, method: str = "hicrowd") -> dict[int, Row]:
+    """{seed: row} of one learned method's seeds in one setting (kinematic, paper robot; for HiCrowd its
+    recommended recipe), the shipped one included; empty where the shipped checkpoint has no sibling seeds."""
+    kind = "hicrowd" if method == "hicrowd" else "baseline"
+    prefix = "seed" if method == "hicrowd" else f"{method}-seed"
     here = [r for r in rows if (r.dataset, r.setting, r.backend, r.robot) == (dataset, setting, "kinematic", "paper")
-            and r.kind == "hicrowd" and (r.name == "recommended" or r.name.startswith("seed"))]
+            and r.kind == kind and (r.name == _shipped_name(method) or r.name.startswith(prefix))]
     out = {}
     for r in here:
-        k = _seed_of(r)
+        k = _seed_of(r, method)
         if k is not None:
             out[k] = r
     return dict(sorted(out.items())) if len(out) > 1 else {}
 
 
 def seeds_summary(test_rows: list[Row]) -> str:
-    """One sentence: the recommended recipe's test SR over its seeds in every setting that has them."""
-    parts = []
-    for d, s in SETTINGS:  # the README's datasets; the map seeds are in docs/results.md's seed table
-        seeds = seed_rows(test_rows, d, s)
-        if seeds:
-            sr = [r.metrics["SR"] for r in seeds.values()]
-            parts.append(f"{DATASET_NAMES[d]} {s} {sum(sr) / len(sr):.3f} ({min(sr):.3f}–{max(sr):.3f}, "
-                         f"{len(sr)} seeds)")
-    if not parts:
+    """One sentence per learned method: its test SR over its seeds in every setting that has them."""
+    sentences = []
+    for method, title in SEED_METHODS.items():
+        parts = []
+        for d, s in SETTINGS:  # the README's datasets; the map seeds are in docs/results.md's seed table
+            seeds = seed_rows(test_rows, d, s, method)
+            if seeds:
+                sr = [r.metrics["SR"] for r in seeds.values()]
+                parts.append(f"{DATASET_NAMES[d]} {s} {sum(sr) / len(sr):.3f} ({min(sr):.3f}–{max(sr):.3f}, "
+                             f"{len(sr)} seeds)")
+        if parts:
+            sentences.append(f"{title}: " + "; ".join(parts) + ".")
+    if not sentences:
         return ""
-    return ("HiCrowd recommended, test SR over its training seeds (mean, min–max; the shipped seed is the best on "
-            "val): " + "; ".join(parts) + ".")
+    return ("Test SR over the training seeds (mean, min–max; the shipped seed is the best on val). "
+            + " ".join(sentences))
 
 
 def seeds_block(test_rows: list[Row], val_rows: list[Row]) -> str:
-    """The recommended recipe's seeds side by side: val (where the shipped one was chosen) and test."""
-    lines = ["| setting | seed | val SR | val NT | test SR | test NT | test FF |", "|---|---:|---:|---:|---:|---:|---:|"]
+    """Each learned method's seeds side by side: val (where the shipped one was chosen) and test."""
+    lines = ["| method | setting | seed | val SR | val NT | test SR | test NT | test FF |",
+             "|---|---|---:|---:|---:|---:|---:|---:|"]
     found = False
-    for d, s in SETTINGS + MAP_SETTINGS:
-        test, val = seed_rows(test_rows, d, s), seed_rows(val_rows, d, s)
-        for k, r in test.items():
-            found = True
-            v = val.get(k)
-            mark = " (shipped)" if r.name == "recommended" else ""
-            lines.append(f"| {DATASET_NAMES[d]} {s} | {k}{mark} | "
-                         + (f"{_num(v.metrics['SR'], 3)} | {_num(v.metrics['NT'], 2)}" if v else "– | –") + " | "
-                         + " | ".join(_full_cell(m, r.metrics.get(m), r.ci.get(m)) for m in ("SR", "NT", "FF")) + " |")
-        if test:
-            sr = [r.metrics["SR"] for r in test.values()]
-            mean = sum(sr) / len(sr)
-            sd = math.sqrt(sum((x - mean) ** 2 for x in sr) / max(len(sr) - 1, 1))
-            lines.append(f"| {DATASET_NAMES[d]} {s} | mean ± sd | | | {mean:.3f} ± {sd:.3f} | | |")
-    return "\n".join(lines) if found else "No setting has more than one seed of the recommended recipe yet."
+    for method, title in SEED_METHODS.items():
+        for d, s in SETTINGS + MAP_SETTINGS:
+            test, val = seed_rows(test_rows, d, s, method), seed_rows(val_rows, d, s, method)
+            for k, r in test.items():
+                found = True
+                v = val.get(k)
+                mark = " (shipped)" if r.name == _shipped_name(method) else ""
+                lines.append(f"| {title} | {DATASET_NAMES[d]} {s} | {k}{mark} | "
+                             + (f"{_num(v.metrics['SR'], 3)} | {_num(v.metrics['NT'], 2)}" if v else "– | –")
+                             + " | " + " | ".join(_full_cell(m, r.metrics.get(m), r.ci.get(m))
+                                                  for m in ("SR", "NT", "FF")) + " |")
+            if test:
+                sr = [r.metrics["SR"] for r in test.values()]
+                mean = sum(sr) / len(sr)
+                sd = math.sqrt(sum((x - mean) ** 2 for x in sr) / max(len(sr) - 1, 1))
+                lines.append(f"| {title} | {DATASET_NAMES[d]} {s} | mean ± sd | | | {mean:.3f} ± {sd:.3f} | | |")
+    return "\n".join(lines) if found else "No learned method has more than one seed yet."
 
 
 def reachability_block(folder: Path) -> str:
