@@ -16,7 +16,7 @@ work still gives the shares. Also printed, for crowds small enough that the kern
 list and how many places those insertions shift (a replica of the selection counts them). With neighbor_dist
 reaching across the whole crowd, the insertions and their shifts, not the distances, are the search's cost.
 
-Run: ``python benchmarks/orca_profile.py [--sizes 50,200,1000] [--batched 64x20] [--edges 0,20,100]``.
+Run: ``python benchmarks/orca_profile.py [--sizes 50,200,1000] [--batched 64x20] [--edges 0,20,100] [--timed 200]``.
 """
 
 from __future__ import annotations
@@ -175,7 +175,9 @@ def main() -> None:
     ap.add_argument("--batched", default="64x20", help="BxN batches (comma-separated)")
     ap.add_argument("--edges", default="0,20,100", help="map sizes in edges (multiples of 4)")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--timed", type=int, default=bench.TIMED, help="recorded steps per run (after the warm-up)")
     args = ap.parse_args()
+    bench.TIMED = args.timed
     p = bench.PARAMS
     shapes = [(1, int(s)) for s in args.sizes.split(",") if s]
     shapes += [tuple(int(x) for x in s.split("x")) for s in args.batched.split(",") if s]

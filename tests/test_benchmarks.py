@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -57,6 +58,23 @@ def test_orca_benchmark_without_peers():
     out = _run_blocked("orca.py", "--repeats", "1", "--timed", "3")
     assert 'not installed (pip install "crowdzoo[bench]")' in out
     assert "64 x 20" in out
+
+
+def test_orca_profile_counts_and_shares():
+    """The profile's brute-force rows examine every other agent, and its two parts add up to the kernel."""
+    out = _run_blocked("orca_profile.py", "--sizes", "12", "--batched", "2x10", "--edges", "8", "--timed", "3",
+                       "--repeats", "1")
+    table = out.split("\n\n")[0].splitlines()
+    rows = {}
+    for line in table:
+        cells = re.sub(r"\(\s*\d+%\)", "", line).split()  # drop the shares "( 46%)"
+        if cells and cells[0].isdigit():
+            rows[" ".join(cells[:3]) if cells[1] == "x" else cells[0]] = cells[3:] if cells[1] == "x" else cells[1:]
+    single, batched = rows["12"], rows["2 x 10"]
+    assert single[-3] == "11.0" and batched[-3] == "9.0"  # candidates examined per agent: all the others
+    kernel, nb, rest = float(single[0]), float(single[1]), float(single[2])
+    assert nb > 0 and rest > 0 and abs(nb + rest - kernel) < 2e-3
+    assert any(line.split()[:2] == ["8", "12"] for line in out.splitlines())  # the obstacle row
 
 
 def test_peer_timers_return_none_when_missing(monkeypatch):
