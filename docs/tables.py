@@ -213,8 +213,9 @@ def _order(row: Row) -> tuple:
     from crowdzoo.policies.base import POLICIES
 
     mpcs = [n for n, (t, _) in POLICIES.items() if t.endswith(":MPCPolicy")]
-    if row.kind == "baseline":
-        return (0, list(BASELINES).index(row.name), "")
+    if row.kind == "baseline":  # a seed row ("sarl-seed1") right after its method's shipped row
+        method = row.name.split("-seed")[0]
+        return (0, list(BASELINES).index(method), "" if method == row.name else row.name)
     if row.kind == "mpc":
         return (1, mpcs.index(row.name) if row.name in mpcs else len(mpcs), row.name)
     if row.kind == "hicrowd":
