@@ -182,7 +182,8 @@ def card(run: Path, name: str, status: str, eval_json: Path, compare: list[str],
     for other in compare:
         path = folder / f"{other}_{ds}_{st}.json"
         if path.is_file() and path.resolve() != eval_json.resolve():
-            lines.append(_row(LABELS.get(other, other), json.loads(path.read_text())["metrics"]))
+            label = f"{other} (shipped)" if other == method else LABELS.get(other, other)
+            lines.append(_row(label, json.loads(path.read_text())["metrics"]))
     return text + "\n" + "\n".join(lines) + "\n" + (f"\n{extra.strip()}\n" if extra.strip() else "")
 
 
