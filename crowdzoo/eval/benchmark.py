@@ -33,6 +33,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from crowdzoo.cache import sha256_files, source_hash
+
 REPO = Path(__file__).resolve().parents[2]
 """The source checkout this package lives in (its docs/ and policies/ when run from one)."""
 RESULTS = REPO / "docs" / "results"
@@ -111,33 +113,14 @@ def read_cells(folder: str | Path = RESULTS, only: Sequence[str] = ()) -> list[C
 # ------------------------------------------------------------------------------------------------ keys
 
 
-def _sha256_files(files: Sequence[Path], root: Path) -> str:
-    h = hashlib.sha256()
-    for f in files:
-        h.update(f.relative_to(root).as_posix().encode() + b"\0")
-        h.update(hashlib.sha256(f.read_bytes()).digest())
-    return h.hexdigest()
-
-
 _CACHE: dict[tuple, str] = {}
-
-
-def source_hash() -> str:
-    """sha256 of the crowdzoo package's ``.py`` sources (paths and contents), computed once per process."""
-    import crowdzoo
-
-    root = Path(crowdzoo.__file__).resolve().parent
-    key = ("source", str(root))
-    if key not in _CACHE:
-        _CACHE[key] = _sha256_files(sorted(root.rglob("*.py")), root)
-    return _CACHE[key]
 
 
 def _folder_hash(folder: Path) -> str:
     key = ("folder", str(folder))
     if key not in _CACHE:
         files = sorted(p for p in folder.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
-        _CACHE[key] = _sha256_files(files, folder)
+        _CACHE[key] = sha256_files(files, folder)
     return _CACHE[key]
 
 

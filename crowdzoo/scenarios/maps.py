@@ -42,13 +42,17 @@ own per scenario, so splits (and scenarios) never share a seed.
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 
+from crowdzoo.cache import cache_root, code_key, load_npz, prune, save_npz
 from crowdzoo.config import DEFAULT, Config
 from crowdzoo.core.episode import Episode, finite_difference_velocities
 from crowdzoo.core.geometry import as_polygons, check_clear, obstacle_at, rectangle
@@ -570,18 +574,79 @@ def record_tracks(episode: Episode, config: Config = DEFAULT) -> Episode:
 _RECORDED: dict = {}
 _RECORDED_SIZE = 128
 """Recorded episodes kept in memory (least recently used dropped): a few hundred kB each."""
+DISK_SPLITS = ("val", "test")
+"""Splits whose recorded episodes are also cached on disk (`crowdzoo.cache`): the fixed sets every evaluation
+runs again. Training draws from thousands of train episodes and keeps only the in-memory cache."""
+_CACHE_FORMAT = 1  # bump when the cached fields change
 
 
 def recorded_episode(name: str, split: str, index: int, config: Config = DEFAULT) -> Episode:
-    """Episode `index` of map scenario `name` with recorded ORCA tracks (`record_tracks`), cached in memory."""
+    """Episode `index` of map scenario `name` with recorded ORCA tracks (`record_tracks`), cached in memory and,
+    for the val and test splits, on disk (`crowdzoo.cache`; about 30–140 kB a file), since making one takes
+    0.2–1 s and every evaluation of a map reads them all again."""
     key = (name, split, int(index), config)
     ep = _RECORDED.pop(key, None)
     if ep is None:
-        ep = record_tracks(generate_episode(name, split, index, config=config), config)
+        path = _disk_path(name, split, int(index), config)
+        ep = _read_episode(path) if path is not None else None
+        if ep is None:
+            ep = record_tracks(generate_episode(name, split, index, config=config), config)
+            if path is not None:
+                _write_episode(path, ep)
         if len(_RECORDED) >= _RECORDED_SIZE:
             _RECORDED.pop(next(iter(_RECORDED)))
     _RECORDED[key] = ep
     return ep
+
+
+_FOLDERS: set = set()
+
+
+def _disk_path(name: str, split: str, index: int, config: Config):
+    """Where episode (name, split, index) of the registered scenario is cached; None when it is not cached."""
+    root = cache_root()
+    scene = MAP_SCENARIOS.get(name)
+    if root is None or split not in DISK_SPLITS or scene is None or not type(scene).__module__.startswith("crowdzoo."):
+        return None  # a user-defined scenario class is outside the code key: never cached
+    folder = root / "maps" / code_key()
+    if folder not in _FOLDERS:  # once per process: mark this version used, drop old versions' folders
+        _FOLDERS.add(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        os.utime(folder)
+        prune(folder.parent)
+    what = hashlib.sha256(repr((_CACHE_FORMAT, scene, config)).encode()).hexdigest()[:16]
+    return folder / f"{name}-{split}-{index:04d}-{what}.npz"
+
+
+_EP_ARRAYS = ("robot_start", "robot_goal", "human_positions", "human_velocities", "human_active", "human_goals",
+              "human_pref_speed")
+
+
+def _write_episode(path, ep: Episode) -> None:
+    counts = np.array([len(v) for v in ep.obstacles], np.int64)
+    verts = np.concatenate(ep.obstacles) if len(ep.obstacles) else np.zeros((0, 2))
+    save_npz(path, compress=True, **{k: getattr(ep, k) for k in _EP_ARRAYS}, obstacle_counts=counts,
+             obstacle_vertices=verts, text=np.array([ep.name, ep.dataset, ep.scene]),
+             numbers=np.array([ep.dt, ep.robot_heading, ep.time_limit]),
+             integers=np.array([ep.seed, ep.start_frame], np.int64))
+
+
+def _read_episode(path) -> Episode | None:
+    z = load_npz(path)
+    if z is None:
+        return None
+    try:
+        name, dataset, scene = (str(x) for x in z["text"])
+        dt, heading, limit = (float(x) for x in z["numbers"])
+        seed, start_frame = (int(x) for x in z["integers"])
+        cuts = np.cumsum(z["obstacle_counts"])[:-1]
+        obstacles = tuple(np.split(z["obstacle_vertices"], cuts)) if z["obstacle_counts"].size else ()
+        return Episode(name=name, dataset=dataset, scene=scene, seed=seed, dt=dt, robot_heading=heading,
+                       time_limit=limit, start_frame=start_frame, obstacles=obstacles,
+                       **{k: z[k] for k in _EP_ARRAYS})
+    except (KeyError, ValueError, TypeError) as exc:  # a damaged or foreign file is made again
+        warnings.warn(f"ignoring unreadable cache file {path}: {exc}", stacklevel=3)
+        return None
 
 
 class RecordedMapEpisodes(MapEpisodes):

@@ -157,3 +157,85 @@ def test_episode_obstacles_field():
     assert isinstance(with_map.obstacles, tuple) and with_map.obstacles[0].dtype == np.float64
     with pytest.raises(ValueError, match=r"episode 'synthetic/test/0000': obstacles: obstacle 0: .*clockwise"):
         dataclasses.replace(ep, obstacles=[box[::-1]])
+
+
+# ------------------------------------------------------------------------------------------------ the disk cache
+
+
+def _same_episode(a: Episode, b: Episode) -> None:
+    for f in dataclasses.fields(Episode):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if f.name == "obstacles":
+            assert len(x) == len(y) and all(p.dtype == q.dtype and np.array_equal(p, q) for p, q in zip(x, y))
+        elif isinstance(x, np.ndarray):
+            assert x.dtype == y.dtype and x.shape == y.shape and np.array_equal(x, y), f.name
+        else:
+            assert type(x) is type(y) and x == y, f.name
+
+
+@pytest.fixture
+def disk_cache(tmp_path, monkeypatch):
+    """An empty cache root, and the in-memory caches emptied before and after."""
+    from crowdzoo.scenarios import maps
+
+    monkeypatch.setenv("CROWDZOO_CACHE", str(tmp_path / "cache"))
+    maps._RECORDED.clear()
+    maps._FOLDERS.clear()
+    yield tmp_path / "cache" / "maps"
+    maps._RECORDED.clear()
+    maps._FOLDERS.clear()
+
+
+def test_recorded_episodes_come_back_from_disk_bit_for_bit(disk_cache, monkeypatch):
+    from crowdzoo.scenarios import maps
+
+    made = maps.recorded_episode("doorway", "val", 5)
+    (file,) = disk_cache.glob("*/doorway-val-0005-*.npz")
+    maps._RECORDED.clear()
+
+    def fail(*a, **k):
+        raise AssertionError("recorded again instead of read from the cache")
+
+    monkeypatch.setattr(maps, "record_tracks", fail)
+    _same_episode(made, maps.recorded_episode("doorway", "val", 5))
+    assert made.obstacles and made.num_humans > 0
+    # another configuration is another file
+    other = dataclasses.replace(DEFAULT, world=dataclasses.replace(DEFAULT.world, timeout_factor=2.0))
+    monkeypatch.undo()
+    monkeypatch.setenv("CROWDZOO_CACHE", str(disk_cache.parent))
+    maps.recorded_episode("doorway", "val", 5, config=other)
+    assert len(list(disk_cache.glob("*/doorway-val-0005-*.npz"))) == 2 and file.is_file()
+
+
+def test_damaged_cache_file_is_made_again_and_train_is_not_cached(disk_cache):
+    from crowdzoo.scenarios import maps
+
+    made = maps.recorded_episode("room", "test", 2)
+    (file,) = disk_cache.glob("*/room-test-0002-*.npz")
+    file.write_bytes(b"not an npz")
+    maps._RECORDED.clear()
+    with pytest.warns(UserWarning, match="unreadable cache file"):
+        again = maps.recorded_episode("room", "test", 2)
+    _same_episode(made, again)
+    maps._RECORDED.clear()
+    _same_episode(made, maps.recorded_episode("room", "test", 2))  # the rewritten file reads back
+    maps.recorded_episode("room", "train", 2)
+    assert not list(disk_cache.glob("*/room-train-*"))
+
+
+def test_cache_off_writes_nothing_and_old_versions_are_pruned(disk_cache, monkeypatch):
+    import os
+
+    from crowdzoo import cache
+    from crowdzoo.scenarios import maps
+
+    monkeypatch.setenv("CROWDZOO_CACHE", "off")
+    assert cache.cache_root() is None
+    maps.recorded_episode("corridor", "val", 0)
+    assert not disk_cache.exists()
+    old = disk_cache / "parent"
+    for k in range(cache.KEEP_VERSIONS + 2):
+        (old / f"v{k}").mkdir(parents=True)
+        os.utime(old / f"v{k}", (k, k))
+    cache.prune(old)
+    assert sorted(p.name for p in old.iterdir()) == [f"v{k}" for k in range(2, cache.KEEP_VERSIONS + 2)]

@@ -76,7 +76,7 @@ Manifest
 Cache
     The resampled recordings are cached as ``.npz`` under ``$CROWDZOO_CACHE/eth_ucy/`` (default
     ``~/.cache/crowdzoo/eth_ucy/``), keyed by each source file's path, size and mtime and by dt, and kept in
-    memory for the process once read.
+    memory for the process once read; ``CROWDZOO_CACHE=off`` keeps only the memory (`crowdzoo.cache`).
 """
 
 from crowdzoo.scenarios.eth_ucy.episodes import DATASET, EthUcyEpisodes, episodes

@@ -8,20 +8,18 @@ import json
 import math
 import os
 import pathlib
-import tempfile
 import warnings
 from fractions import Fraction
 from typing import Any
 
 import numpy as np
 
+from crowdzoo.cache import CACHE_ENV_VAR, cache_root, load_npz, save_npz  # noqa: F401 (CACHE_ENV_VAR re-exported)
 from crowdzoo.config import DEFAULT
 from crowdzoo.scenarios.data_dir import DatasetNotFoundError, find_eth_ucy_dir
 from crowdzoo.core.episode import finite_difference_velocities
 from crowdzoo.scenarios.eth_ucy.reading import SCENES, TrackTable, _Source, _sources, read_tracks
 
-CACHE_ENV_VAR = "CROWDZOO_CACHE"
-"""Environment variable overriding the cache root (default ``~/.cache/crowdzoo``)."""
 _CACHE_FORMAT = 1  # bump when the resampling or the cached arrays change
 
 
@@ -216,10 +214,10 @@ def resample_tracks(table: TrackTable, seconds_per_frame: float, dt: float) -> d
 # ------------------------------------------------------------------------------------------------ cache
 
 
-def cache_dir() -> pathlib.Path:
-    """Folder of the resampled-recording cache: ``$CROWDZOO_CACHE/eth_ucy`` or ``~/.cache/crowdzoo/eth_ucy``."""
-    root = os.environ.get(CACHE_ENV_VAR)
-    return (pathlib.Path(root).expanduser() if root else pathlib.Path("~/.cache/crowdzoo").expanduser()) / "eth_ucy"
+def cache_dir() -> pathlib.Path | None:
+    """Folder of the resampled-recording cache, ``<root>/eth_ucy`` (`crowdzoo.cache.cache_root`); None when off."""
+    root = cache_root()
+    return None if root is None else root / "eth_ucy"
 
 
 _MEMORY: dict[tuple, Recording] = {}
@@ -249,17 +247,17 @@ def _load_recording(src: _Source, root: pathlib.Path, dt: float, use_cache: bool
     key = _cache_key(src, path, dt)
     if use_cache and (src.recording, key) in _MEMORY:
         return _MEMORY[(src.recording, key)]
-    cfile = cache_dir() / f"{src.recording}-{key}.npz"
+    folder = cache_dir() if use_cache else None
+    cfile = None if folder is None else folder / f"{src.recording}-{key}.npz"
     rec = None
-    if use_cache and cfile.is_file():
+    z = None if cfile is None else load_npz(cfile)
+    if z is not None:
         try:
-            with np.load(cfile, allow_pickle=False) as z:
-                fields = {k: z[k] for k in _ARRAY_FIELDS}
-                fields.update({k: int(z[k]) for k in _SCALAR_FIELDS})
-                sha = str(z["sha256"])
-            rec = Recording(name=src.recording, scene=src.scene, source=src.relpath, sha256=sha, dt=float(dt),
-                            seconds_per_frame=float(src.seconds_per_frame), from_cache=True, **fields)
-        except (OSError, KeyError, ValueError) as exc:  # a damaged cache file is rebuilt
+            fields = {k: z[k] for k in _ARRAY_FIELDS}
+            fields.update({k: int(z[k]) for k in _SCALAR_FIELDS})
+            rec = Recording(name=src.recording, scene=src.scene, source=src.relpath, sha256=str(z["sha256"]),
+                            dt=float(dt), seconds_per_frame=float(src.seconds_per_frame), from_cache=True, **fields)
+        except (KeyError, ValueError, TypeError) as exc:  # a damaged cache file is rebuilt
             warnings.warn(f"ignoring unreadable ETH-UCY cache file {cfile}: {exc}", stacklevel=2)
             rec = None
     if rec is None:
@@ -268,23 +266,12 @@ def _load_recording(src: _Source, root: pathlib.Path, dt: float, use_cache: bool
         fields["num_rows"] = int(table.frame.size)
         rec = Recording(name=src.recording, scene=src.scene, source=src.relpath, sha256=_file_sha256(path),
                         dt=float(dt), seconds_per_frame=float(src.seconds_per_frame), from_cache=False, **fields)
-        if use_cache:
-            _write_cache(cfile, rec)
+        if cfile is not None:
+            save_npz(cfile, sha256=np.asarray(rec.sha256), **{k: getattr(rec, k) for k in _ARRAY_FIELDS},
+                     **{k: np.asarray(getattr(rec, k)) for k in _SCALAR_FIELDS})
     if use_cache:
         _MEMORY[(src.recording, key)] = rec
     return rec
-
-
-def _write_cache(cfile: pathlib.Path, rec: Recording) -> None:
-    try:
-        cfile.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=cfile.parent, suffix=".tmp.npz")
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, sha256=np.asarray(rec.sha256), **{k: getattr(rec, k) for k in _ARRAY_FIELDS},
-                     **{k: np.asarray(getattr(rec, k)) for k in _SCALAR_FIELDS})
-        os.replace(tmp, cfile)
-    except OSError as exc:  # a read-only home still works, only slower
-        warnings.warn(f"could not write the ETH-UCY cache {cfile}: {exc}", stacklevel=3)
 
 
 def load_scene(scene: str, data_dir: str | os.PathLike | None = None, *, dt: float | None = None,
