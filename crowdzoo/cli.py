@@ -90,7 +90,8 @@ def cmd_eval(args) -> int:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     episodes = _episodes(args)
     n = len(episodes) if args.episodes is None else min(args.episodes, len(episodes))
-    subset = episodes[:n] if isinstance(episodes[:n], list) else [episodes[i] for i in range(n)]
+    subset = episodes[:n]  # one slice: a lazy set makes its episodes on access
+    subset = subset if isinstance(subset, list) else list(subset)
     kwargs = _policy_kwargs(args)
     policy = make_policy(args.policy, **kwargs)
     if args.workers > 1 or args.address:

@@ -32,6 +32,23 @@ def test_eval_json(tmp_path, capsys):
     assert "manifest_version" not in d  # synthetic episodes come from seeds, not the ETH-UCY manifest
 
 
+def test_eval_makes_each_lazy_episode_once(tmp_path, monkeypatch):
+    """A lazy split (synthetic, the maps) generates on access: eval must take its slice once (a map episode and
+    its recorded crowd cost 0.2-0.3 s, and a second pass past the in-memory cache made them all again)."""
+    from crowdzoo.scenarios.synthetic import SyntheticEpisodes
+
+    made = []
+    original = SyntheticEpisodes._episode
+
+    def counting(self, i):
+        made.append(i)
+        return original(self, i)
+
+    monkeypatch.setattr(SyntheticEpisodes, "_episode", counting)
+    assert main(["eval", "--policy", "straight", "--episodes", "3", "--quiet"]) == 0
+    assert sorted(made) == [0, 1, 2]
+
+
 def test_render_gif(tmp_path):
     out = tmp_path / "ep.gif"
     assert main(["render", "--policy", "orca", "--episode", "2", "--out", str(out)]) == 0
