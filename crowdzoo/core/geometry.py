@@ -84,21 +84,34 @@ def signed_area(vertices: np.ndarray) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
-def as_polygons(obstacles: Sequence) -> tuple[np.ndarray, ...]:
-    """Check a map in RVO2's ``addObstacle`` convention and return it as float64 C-contiguous copies.
+class Polygons(tuple):
+    """A map that passed `as_polygons`: a tuple of read-only (M, 2) float64 vertex arrays.
+
+    `as_polygons` returns it and hands it back unchecked, so a map is validated once where it is made, not again at
+    every episode copy, world reset and roadmap build that takes it (that was 40 % of a map evaluation's time).
+    """
+
+    __slots__ = ()
+
+
+def as_polygons(obstacles: Sequence) -> Polygons:
+    """Check a map in RVO2's ``addObstacle`` convention and return it as float64 C-contiguous read-only copies.
 
     Args:
         obstacles: a sequence of vertex arrays, each (M, 2) m: M ≥ 3 counterclockwise vertices make a closed
             polygon, solid inside; M = 2 makes a wall segment. An empty sequence is a map with no obstacles.
 
     Returns:
-        A tuple of (M, 2) float64 arrays, in the given order (obstacle i keeps index i).
+        A `Polygons` tuple of (M, 2) float64 arrays, in the given order (obstacle i keeps index i), read-only; a
+        `Polygons` passed in comes back as it is (it was checked when it was made and cannot have changed).
 
     Raises:
         ValueError (one line, naming the obstacle's index) for a vertex array of the wrong shape, fewer than 2
         vertices, a NaN or inf vertex, repeated consecutive vertices (closer than 1e-9 m, including the last and
         the first of a polygon), a self-intersecting polygon, a polygon of zero area, or a clockwise polygon.
     """
+    if type(obstacles) is Polygons:
+        return obstacles
     if isinstance(obstacles, np.ndarray) and obstacles.ndim == 2:
         raise ValueError(f"obstacles must be a sequence of (M, 2) vertex arrays, got one array of shape "
                          f"{obstacles.shape}; wrap a single obstacle in a list")
@@ -133,8 +146,9 @@ def as_polygons(obstacles: Sequence) -> tuple[np.ndarray, ...]:
             if area < 0:
                 raise ValueError(f"obstacle {k}: the polygon is clockwise; RVO2's convention needs its vertices "
                                  f"counterclockwise (solid inside), e.g. reverse them with v[::-1]")
+        v.flags.writeable = False
         out.append(v)
-    return tuple(out)
+    return Polygons(out)
 
 
 def rectangle(x0: float, y0: float, x1: float, y1: float) -> np.ndarray:

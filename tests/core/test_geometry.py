@@ -28,16 +28,23 @@ WALL = np.array([[0.0, -1.0], [0.0, 1.0]])
 # ----------------------------------------------------------------------------------------------- as_polygons
 
 
-def test_as_polygons_returns_float64_contiguous_copies():
+def test_as_polygons_returns_float64_contiguous_read_only_copies_checked_once():
     src = [np.asfortranarray(np.array([[0, 0], [2, 0], [1, 1]], dtype=np.int32)), WALL[:, ::-1][:, ::-1]]
     out = as_polygons(src)
     assert isinstance(out, tuple) and len(out) == 2
     for a, b in zip(out, src):
         assert a.dtype == np.float64 and a.flags.c_contiguous and a.shape == b.shape
-        assert not np.shares_memory(a, b)
+        assert not np.shares_memory(a, b) and not a.flags.writeable
         np.testing.assert_array_equal(a, b)
+        with pytest.raises(ValueError, match="read-only"):
+            a[0, 0] = 5.0
     assert as_polygons([]) == ()
-    assert as_polygons(out)[0] is not out[0]  # always a copy
+    assert as_polygons(out) is out  # a checked map comes back as it is
+    again = as_polygons(tuple(out))  # a plain tuple of the same arrays is checked and copied
+    assert again is not out and again[0] is not out[0]
+    clockwise = tuple(np.array(v[::-1]) for v in as_polygons([SQUARE]))
+    with pytest.raises(ValueError, match="clockwise"):
+        as_polygons(clockwise)  # a plain tuple is never trusted
 
 
 @pytest.mark.parametrize("bad, words", [
