@@ -93,6 +93,15 @@ class Polygons(tuple):
 
     __slots__ = ()
 
+    def __reduce__(self):  # a pickled or deep-copied map comes back read-only, as checked
+        return _read_only_polygons, (tuple(self),)
+
+
+def _read_only_polygons(arrays: tuple) -> Polygons:
+    for v in arrays:
+        v.flags.writeable = False
+    return Polygons(arrays)
+
 
 def as_polygons(obstacles: Sequence) -> Polygons:
     """Check a map in RVO2's ``addObstacle`` convention and return it as float64 C-contiguous read-only copies.

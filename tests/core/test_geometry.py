@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import copy
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -40,6 +42,8 @@ def test_as_polygons_returns_float64_contiguous_read_only_copies_checked_once():
             a[0, 0] = 5.0
     assert as_polygons([]) == ()
     assert as_polygons(out) is out  # a checked map comes back as it is
+    for copied in (pickle.loads(pickle.dumps(out)), copy.deepcopy(out)):
+        assert type(copied) is type(out) and not any(v.flags.writeable for v in copied)
     again = as_polygons(tuple(out))  # a plain tuple of the same arrays is checked and copied
     assert again is not out and again[0] is not out[0]
     clockwise = tuple(np.array(v[::-1]) for v in as_polygons([SQUARE]))
