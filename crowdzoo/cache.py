@@ -34,7 +34,7 @@ KEEP_VERSIONS = 4
 def cache_root() -> Path | None:
     """The cache root: ``$CROWDZOO_CACHE`` or ``~/.cache/crowdzoo``; None when ``CROWDZOO_CACHE=off``."""
     root = os.environ.get(CACHE_ENV_VAR, "")
-    if root.strip().lower() in _OFF and root:
+    if root and root.strip().lower() in _OFF:
         return None
     return Path(root).expanduser() if root else Path("~/.cache/crowdzoo").expanduser()
 
@@ -87,7 +87,7 @@ def load_npz(path: Path) -> dict[str, np.ndarray] | None:
     try:
         with np.load(path, allow_pickle=False) as z:
             return {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError) as exc:  # a damaged file is made again
+    except Exception as exc:  # noqa: BLE001  any damage (a cut zip, a bad member, zlib) only costs a remake
         warnings.warn(f"ignoring unreadable cache file {path}: {exc}", stacklevel=3)
         return None
 

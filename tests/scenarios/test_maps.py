@@ -212,11 +212,15 @@ def test_damaged_cache_file_is_made_again_and_train_is_not_cached(disk_cache):
 
     made = maps.recorded_episode("room", "test", 2)
     (file,) = disk_cache.glob("*/room-test-0002-*.npz")
-    file.write_bytes(b"not an npz")
-    maps._RECORDED.clear()
-    with pytest.warns(UserWarning, match="unreadable cache file"):
-        again = maps.recorded_episode("room", "test", 2)
-    _same_episode(made, again)
+    whole = file.read_bytes()
+    mid = len(whole) // 2
+    # not a zip; a zip cut short; a zip whose directory is whole but one member's bytes are not
+    for damaged in (b"not an npz", whole[:mid], whole[:mid] + bytes(64) + whole[mid + 64:]):
+        file.write_bytes(damaged)
+        maps._RECORDED.clear()
+        with pytest.warns(UserWarning, match="unreadable cache file"):
+            again = maps.recorded_episode("room", "test", 2)
+        _same_episode(made, again)
     maps._RECORDED.clear()
     _same_episode(made, maps.recorded_episode("room", "test", 2))  # the rewritten file reads back
     maps.recorded_episode("room", "train", 2)
