@@ -97,9 +97,9 @@ from crowdzoo.scenarios.eth_ucy.manifest import (
     time_split,
     write_manifest,
 )
+from crowdzoo.cache import CACHE_ENV_VAR
 from crowdzoo.scenarios.eth_ucy.reading import SCENES, TrackTable, read_tracks
 from crowdzoo.scenarios.eth_ucy.recording import (
-    CACHE_ENV_VAR,
     Recording,
     cache_dir,
     clear_memory_cache,

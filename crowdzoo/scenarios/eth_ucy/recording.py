@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from crowdzoo.cache import CACHE_ENV_VAR, cache_root, load_npz, save_npz  # noqa: F401 (CACHE_ENV_VAR re-exported)
+from crowdzoo.cache import cache_root, load_npz, save_npz
 from crowdzoo.config import DEFAULT
 from crowdzoo.scenarios.data_dir import DatasetNotFoundError, find_eth_ucy_dir
 from crowdzoo.core.episode import finite_difference_velocities
